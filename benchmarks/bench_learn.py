@@ -1,8 +1,10 @@
 """Speed of learning and of running learned transition functions.
 
 Run: ``python benchmarks/bench_learn.py``. Prints (a) the time to build every transition
-function of a 4-state automaton from 60 samples (target: under 50 ms), and (b) one compiled
-``decide`` call against scikit-learn's ``predict`` on one row, measured in the same run.
+function of a 4-state automaton from 60 samples (target: under 50 ms), and (b) per decision
+on one row, measured in the same run: the generated ``decide`` (target: at least 100x faster
+than scikit-learn), the reference node walk ``decide_reference``, ``decide_many`` per row
+and scikit-learn's ``predict``; for the box-pushing tree and for a bigger noisy tree.
 """
 
 from __future__ import annotations
@@ -75,16 +77,34 @@ def main() -> None:
     import numpy as np
 
     samples = ss.active_for("ForwardFast")
-    learner = TreeLearner(FEATURES).fit(samples)
-    tf, est = learner.transition_, learner.estimator_
     row = ("false", 1.234, 9.5, -100.0)
+    print("(b) one decision (raw values, encoding included; sklearn gets a pre-encoded float32 row):")
+    bench_tree("box pushing", TreeLearner(FEATURES).fit(samples), row)
+    rng = random.Random(3)
+    big = demo_samples(400, seed=11).active()
+    noisy = [s.__class__(s.id, s.state, s.features, rng.choice(STATES) if rng.random() < 0.3 else s.next_state)
+             for s in big]
+    bench_tree("noisy, 400 samples", TreeLearner(FEATURES).fit(noisy), row)
+
+
+def bench_tree(name: str, learner: TreeLearner, row: tuple) -> None:
+    """Print per-decision times of the generated, reference and sklearn paths on `row`."""
+    import numpy as np
+
+    tf, est = learner.transition_, learner.estimator_
     X = np.asarray([Encoder(FEATURES).encode(row)], dtype=np.float32)
-    assert tf.decide(row) == est.predict(X)[0]
-    compiled = timeit(lambda: tf.decide(row), repeat=7, number=20000)
+    assert tf.decide(row) == tf.decide_reference(row) == est.predict(X)[0]
+    rows = [row] * 1000
+    generated = timeit(lambda: tf.decide(row), repeat=7, number=50000)
+    reference = timeit(lambda: tf.decide_reference(row), repeat=7, number=20000)
+    many = timeit(lambda: tf.decide_many(rows), repeat=7, number=50) / len(rows)
     predict = timeit(lambda: est.predict(X), repeat=7, number=300)
-    print(f"(b) one decision, tree of {tf.n_leaves} leaves: compiled decide {compiled * 1e6:.2f} us "
-          f"(raw values, encoding included), sklearn predict {predict * 1e6:.1f} us "
-          f"(pre-encoded float32 row); ratio {predict / compiled:.0f}x")
+    print(f"    tree {name!r}, {tf.n_leaves} leaves, depth {est.get_depth()}:")
+    print(f"      generated decide   {generated * 1e6:7.3f} us   ({predict / generated:5.0f}x sklearn, "
+          f"{reference / generated:4.1f}x reference; target >= 100x sklearn)")
+    print(f"      decide_many / row  {many * 1e6:7.3f} us   ({predict / many:5.0f}x sklearn)")
+    print(f"      reference decide   {reference * 1e6:7.3f} us   ({predict / reference:5.0f}x sklearn)")
+    print(f"      sklearn predict    {predict * 1e6:7.1f} us")
 
 
 if __name__ == "__main__":

@@ -169,14 +169,40 @@ def _library(path: Optional[Path]):
     return Library(path)
 
 
+def _run_backend(world_url: Optional[str], workers: int, scheduler: Optional[str]) -> None:
+    """Refuse backend options that do not go together (`hitab run`)."""
+    if scheduler is not None:
+        if workers != 1:
+            raise typer.BadParameter("episodes run either on local workers or on a Dask "
+                                     "scheduler: drop --workers", param_hint="--scheduler")
+        if "://" not in scheduler:
+            raise typer.BadParameter(f"want a scheduler address like tcp://HOST:PORT, got "
+                                     f"{scheduler!r}", param_hint="--scheduler")
+    if world_url is not None and (workers != 1 or scheduler is not None):
+        flag = "--scheduler" if scheduler is not None else "--workers"
+        raise typer.BadParameter(f"a served world runs one episode at a time: drop {flag}",
+                                 param_hint="--world")
+
+
 @app.command()
 def run(
     spec: Path = typer.Argument(..., help="The spec whose team to run."),
     episodes: int = typer.Option(1, "--episodes", "-n", min=1, help="Number of episodes."),
-    seed: int = typer.Option(1, "--seed", help="Seed of the first episode (then seed+1, ...)."),
+    seed: Optional[int] = typer.Option(
+        None, "--seed", min=0, show_default=False,
+        help="Seed of the run (default 1): episode i runs on world seed i of numpy's "
+             "SeedSequence(SEED) (its child i's generate_state(1)), the same for any -n."),
+    world_seed: Optional[int] = typer.Option(
+        None, "--world-seed", min=0,
+        help="Run one episode on exactly this world seed (as the results show it)."),
     sets: List[str] = typer.Option([], "--set", help="World parameter NAME=VALUE (repeatable)."),
     library: Optional[Path] = typer.Option(None, "--library", "-l",
                                            help="Behavior library with trained automata."),
+    workers: int = typer.Option(1, "--workers", min=1,
+                                help="Run episodes on this many local processes (same results)."),
+    scheduler: Optional[str] = typer.Option(
+        None, "--scheduler", metavar="tcp://HOST:PORT",
+        help='Run episodes on a Dask cluster (pip install "hitab\\[cluster]"); same results.'),
     render: Optional[Path] = typer.Option(None, "--render",
                                           help="Draw the first episode: out.gif or out.png."),
     as_json: bool = typer.Option(False, "--json", help="Print the results as JSON."),
@@ -189,27 +215,40 @@ def run(
                                             help=WORLD_HELP),
     token: Optional[str] = typer.Option(None, "--token", help=TOKEN_HELP),
 ) -> None:
-    """Run the spec's team for some episodes and report the world's task metrics."""
-    from hitab_cli import console
-    from hitab_cli.session.episodes import parse_sets, prepare, run_episode
+    """Run the spec's team for some episodes and report the world's task metrics.
 
+    The first episode is drawn (--render, --view) in this process, whatever runs the others.
+    """
+    from hitab_cli import console
+    from hitab_cli.session.batch import episode_seeds, make_recipe, run_batch
+    from hitab_cli.session.episodes import parse_sets, prepare
+
+    if world_seed is not None and (seed is not None or episodes != 1):
+        raise typer.BadParameter("--world-seed runs exactly one episode on that world seed: "
+                                 "drop " + ("--seed" if seed is not None else "-n/--episodes"),
+                                 param_hint="--world-seed")
     _remote_only(world_url, set=sets, render=render, view=view)
+    _run_backend(world_url, workers, scheduler)
     index = _load_spec(spec)
-    setup = prepare(index, parse_sets(sets), _library(library))
+    overrides = parse_sets(sets)
+    lib = _library(library)
+    setup = prepare(index, overrides, lib)
+    parallel = workers != 1 or scheduler is not None
+    recipe = make_recipe(index, overrides, lib) if parallel else None
     if world_url is not None:
         from hitab_cli.remote.commands import connect
 
         setup.remote = connect(world_url, token, setup, None, client=f"hitab run {spec.name}")
-    seeds = [seed + i for i in range(episodes)]
-    results = []
+    seeds = [world_seed] if world_seed is not None else episode_seeds(
+        1 if seed is None else seed, episodes)
     out = console.make_console()
     frames = [] if render else None
     with _progress(as_json) as bar:
         task = bar.add_task("episodes", total=len(seeds))
         try:
-            for i, s in enumerate(seeds):
-                results.append(run_episode(setup, s, frames if i == 0 else None))
-                bar.advance(task)
+            results = run_batch(seeds, setup=setup, recipe=recipe, workers=workers,
+                                scheduler=scheduler, frames=frames,
+                                progress=lambda _: bar.advance(task))
         finally:
             if setup.remote is not None:
                 setup.remote.close()
@@ -226,9 +265,11 @@ def run(
                                   "successes": ok, "success_rate": ok / len(results)},
                                  indent=2, sort_keys=True))
         if view:
-            _view_episode(setup, seed, view_port)
+            _view_episode(setup, seeds[0], view_port)
         return
-    out.print(console.metrics_table(results, f"{spec.name}: {setup.world}"))
+    table = console.metrics_table(results, f"{spec.name}: {setup.world}")
+    table.columns[0].min_width = max(len(str(r.seed)) for r in results)  # --world-seed takes it
+    out.print(table)
     ok = sum(r.success for r in results)
     low, high = console.wilson(ok, len(results))
     out.print(f"success: {ok}/{len(results)} ({100 * ok / len(results):.0f}%, 95% interval "
@@ -236,7 +277,7 @@ def run(
     if render:
         out.print(f"wrote {render}")
     if view:
-        _view_episode(setup, seed, view_port)
+        _view_episode(setup, seeds[0], view_port)
 
 
 def _view_episode(setup, seed: int, port: int) -> None:
@@ -928,6 +969,49 @@ def demo_boxpush(
     term.print(console.teams_table(results, f"box pushing, seeds {seeds[0]}-{seeds[-1]}"))
     if render:
         term.print(f"wrote {len(results)} animations to {render}/")
+
+
+@demo_app.command("swarm")
+def demo_swarm(
+    squads: int = typer.Option(100, "--squads", "-k", min=1, max=10000,
+                               help="Squads (2 Flockbots, a Pioneer and a box each)."),
+    seed: int = typer.Option(101, "--seed", help="World seed of the episode."),
+    sets: List[str] = typer.Option([], "--set", help="World parameter NAME=VALUE (repeatable)."),
+    render: Optional[Path] = typer.Option(None, "--render", help="Draw the episode: out.gif."),
+    as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+) -> None:
+    """A swarm of box-pushing squads under platoons and a swarm controller: the squads run
+    the box-pushing demo's automata unchanged, the top levels were trained with 3 samples
+    each (demos/swarm)."""
+    import json
+
+    from hitab_cli import console
+    from hitab_cli.demos import swarm as demo
+    from hitab_cli.session.episodes import parse_sets
+
+    overrides = parse_sets(sets)
+    squad_lib, top = demo.train(demo.scratch_dir() / "library")
+    with _progress(as_json) as bar:
+        task = bar.add_task(f"{squads} squads", total=None)
+
+        def tick(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        result = demo.run_swarm(top.library, squads, seed, overrides, render=bool(render),
+                                on_tick=tick)
+    if render and result.frames:
+        from hitab_cli.worlds.render import save_animation
+
+        save_animation(result.frames, render)
+    if as_json:
+        data = result.to_data()
+        data["samples"] = {n: {"total": a, "provided": p} for n, a, p in top.counts}
+        console.write(json.dumps(data, indent=2, sort_keys=True))
+        return
+    term = console.make_console()
+    term.print(console.swarm_table(result, top.counts))
+    if render:
+        term.print(f"wrote {render}")
 
 
 @demo_app.command("penalty")

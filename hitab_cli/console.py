@@ -218,6 +218,35 @@ def teams_table(results, title: str):
     return t
 
 
+def swarm_table(run, counts):
+    """One swarm episode: size, boxes pushed, how fast it ran; the top levels' samples."""
+    from rich.table import Table
+
+    m = run.metrics
+    t = Table(title=f"swarm: {run.squads} squads, seed {run.seed}")
+    t.add_column("", justify="left")
+    t.add_column("", justify="right")
+    ok = m.get("squads_succeeded", int(run.success))
+    rows = [
+        ("robots / team members", f"{run.robots} / {run.agents}"),
+        ("boxes pushed >= 2.5 m within alpha", f"{ok}/{run.squads} ({100 * ok / run.squads:.0f}%)"),
+        ("box travel: mean, least (m)",
+         f"{m.get('box_distance_mean', m.get('box_distance', 0)):.2f}, "
+         f"{m.get('box_distance_min', m.get('box_distance', 0)):.2f}"),
+        ("largest |box angle| (deg)", f"{m['max_abs_angle_deg']:.1f}"),
+        ("swarm said Done at (s)", "-" if run.swarm_done_at is None else f"{run.swarm_done_at:.1f}"),
+        ("simulated / wall seconds", f"{run.sim_seconds:.1f} / {run.wall_seconds:.1f}"),
+        ("x real time", f"{run.speed:.2f}"),
+        ("success (>= success.squads of boxes)", "yes" if run.success else "no"),
+    ]
+    for name, total, provided in counts:
+        rows.append((f"samples of {name} (provided / total)", f"{provided} / {total}"))
+    for a, b in rows:
+        t.add_row(a, b)
+    t.show_header = False
+    return t
+
+
 def table3(trained, paper: dict):
     """Samples per automaton beside the RoboCup paper's Table 3 (total, user-provided)."""
     from rich.table import Table

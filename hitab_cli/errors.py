@@ -33,3 +33,7 @@ class LogError(HitabError):
 
 class SessionError(HitabError):
     """A teleoperation command was refused; the session state is unchanged."""
+
+
+class ClusterError(HitabError):
+    """Episodes could not run on worker processes or a Dask cluster (unreachable, worker died)."""

@@ -193,18 +193,32 @@ def team_dot(index) -> str:
         raise HitabError("the spec declares no team")
     lines = [f"digraph {q(team.name or 'team')} {{", "  rankdir=TB;",
              '  node [fontname="Helvetica"];']
-    for mem in team.members:
+    def node(mem) -> str:
         runs = f"\nruns {mem.runs}" if mem.runs is not None else ""
+        per = getattr(mem, "per", None)
+        per = f"\none per {per:g} squad{'s' if per != 1 else ''}" if per else ""
         shape = "box" if isinstance(mem, m.RobotInst) else "ellipse"
-        lines.append(f"  {q(mem.name)} [label={q(f'{mem.name}: {mem.kind}{runs}')}, "
-                     f"shape={shape}];")
+        return (f"{q(mem.name)} [label={q(f'{mem.name}: {mem.kind}{runs}{per}')}, "
+                f"shape={shape}];")
+
+    squad = [mem for mem in team.members if mem.squad]
+    if squad:   # the squad block: drawn once, laid out once per squad of the world
+        lines.append('  subgraph "cluster_squad" {')
+        lines.append('    label="one per squad"; style=dashed;')
+        lines.extend(f"    {node(mem)}" for mem in squad)
+        lines.append("  }")
+    lines.extend(f"  {node(mem)}" for mem in team.members if not mem.squad)
     kinds = index.kinds
     for mem in team.members:
         if isinstance(mem, m.ControllerInst):
-            slots = list(kinds[mem.kind].slots) if mem.kind in kinds else []
+            slots = kinds[mem.kind].slots if mem.kind in kinds else {}
+            names = list(slots)
             for i, sb in enumerate(mem.subs):
-                slot = sb.slot or (slots[i] if i < len(slots) else "")
-                lines.append(f"  {q(mem.name)} -> {q(sb.member)} [label={q(slot)}];")
+                slot = sb.slot or (names[i] if i < len(names) else "")
+                many = slot in slots and slots[slot].many
+                style = ", style=bold" if many else ""
+                label = f"{slot} (many)" if many else slot
+                lines.append(f"  {q(mem.name)} -> {q(sb.member)} [label={q(label)}{style}];")
     lines.append("}")
     return "\n".join(lines) + "\n"
 

@@ -209,7 +209,8 @@ class Agent:
         self.team = team
         self.name = name
         self.kind = kind
-        self.subs: dict[str, Agent] = {}
+        self.subs: dict[str, Agent] = {}  # slot (or, in a many slot, member name) -> agent
+        self.groups: dict[str, list[Agent]] = {}  # slot -> the agents in it
         self.parent: Agent | None = None
         self.current: Instance | None = None
         self.dummy: str | None = None  # the behavior a trainer makes it run, if a dummy
@@ -242,17 +243,7 @@ class Agent:
 
     def feature(self, name: str, bindings: dict[str, str] | None = None) -> Any:
         """The current value of feature `name` of this agent (in its declared unit)."""
-        index = self.team.program.index
-        if name in ("done", "failed"):
-            return "true" if self.flag(name) else "false"
-        if name == "counter":
-            return float(getattr(self.current, "counter", 0))
-        decl = index.feature(self.kind, name)
-        if isinstance(decl, m.SensorFeature):
-            return self.team.read_sensor(self, decl, bindings or {})
-        if isinstance(decl, m.DerivedFeature):
-            return self.team.derived(self, decl)
-        raise RuntimeError_(f"{self.kind} has no feature {name!r}")
+        return self.team.getter(self.kind, name)(self, bindings)
 
 
 class Instance:
@@ -308,16 +299,17 @@ class JointInstance(Instance):
     def reset(self) -> None:
         index = self.agent.team.program.index
         for a in self.decl.assignments:
-            sub = self.agent.subs[a.slot]
-            if sub.dummy is None:  # a teleoperated dummy keeps what the trainer gave it
-                sub.run(a.behavior.name,
-                        _bindings(index, sub.kind, a.behavior.name, a.behavior.args))
+            for sub in self.agent.groups[a.slot]:
+                if sub.dummy is None:  # a teleoperated dummy keeps what the trainer gave it
+                    sub.run(a.behavior.name,
+                            _bindings(index, sub.kind, a.behavior.name, a.behavior.args))
 
     def pulse(self) -> None:
+        tick = self.agent.team.tick_agent
         for a in self.decl.assignments:
-            sub = self.agent.subs[a.slot]
-            if sub.dummy is None:
-                self.agent.team.tick_agent(sub)
+            for sub in self.agent.groups[a.slot]:
+                if sub.dummy is None:
+                    tick(sub)
 
 
 class HFAInstance(Instance):
@@ -335,6 +327,7 @@ class HFAInstance(Instance):
         self.forced = False  # training mode: only the demonstrator switches states
         self.children: dict[str, Instance] = {}
         self.last_features: tuple | None = None
+        self._plan: list | None = None
         self.on_transition: Callable[[HFAInstance, str, str], None] | None = None
 
     @property
@@ -352,23 +345,41 @@ class HFAInstance(Instance):
 
     def features(self) -> tuple:
         """The current feature vector, in the order of the automaton's `features`."""
+        plan = self._plan
+        if plan is None:
+            plan = self._plan = self._feature_plan()
+        agent = self.agent
         out = []
+        for name, getter, bound in plan:
+            if getter is None:
+                if name == "counter":
+                    out.append(float(self.counter))
+                else:
+                    child = self.children.get(self.state)
+                    out.append("true" if getattr(child, name, False) else "false")
+            else:
+                out.append(getter(agent, bound))
+        return tuple(out)
+
+    def _feature_plan(self) -> list[tuple[str, Any, dict[str, str] | None]]:
+        """Per feature: its name, the team's getter (None for the automaton's own done,
+        failed and counter) and its bindings resolved against this instance's parameters."""
+        plan = []
         for f in self.adef.features:
-            if f.name in ("done", "failed"):
-                child = self.children.get(self.state)
-                out.append("true" if getattr(child, f.name, False) else "false")
-            elif f.name == "counter":
-                out.append(float(self.counter))
+            if f.name in ("done", "failed", "counter"):
+                plan.append((f.name, None, None))
             else:
                 bound = {k: self.resolve(v) for k, v in f.bindings.items()}
-                out.append(self.agent.feature(f.name, bound))
-        return tuple(out)
+                plan.append((f.name, self.agent.team.getter(self.agent.kind, f.name),
+                             bound or None))
+        return plan
 
     def decide(self, values: tuple) -> str:
         """The next state: learned transition function, else hand-written rules, else stay."""
         tf = self.adef.learned.get(self.state)
         if tf is not None:
-            nxt = tf.decide(values)
+            nxt = tf.decide_reference(values) if self.agent.team.reference else \
+                tf.decide(values)
             return nxt if nxt in self.adef.states else self.state
         rules = self.adef.rules.get(self.state)
         if rules:
@@ -441,42 +452,58 @@ class HFAInstance(Instance):
 class Team:
     """All team members, the controller tree, and the environment they act in."""
 
-    def __init__(self, program: Program, env: Env) -> None:
+    def __init__(self, program: Program, env: Env, squads: int | None = None) -> None:
+        from hitab_cli.hfa.members import expand_team
+
         self.program = program
         self.env = env
         index = program.index
-        self.agents: dict[str, Agent] = {}
-        team = index.team
-        if team is None:
+        if index.team is None:
             raise RuntimeError_("the spec declares no team")
-        for mem in team.members:
-            self.agents[mem.name] = Agent(self, mem.name, mem.kind)
-        for mem in team.members:
-            if isinstance(mem, m.ControllerInst):
-                kind = index.kinds[mem.kind]
-                slots = list(kind.slots)
-                for i, sb in enumerate(mem.subs):
-                    slot = sb.slot or slots[i]
-                    sub = self.agents[sb.member]
-                    self.agents[mem.name].subs[slot] = sub
-                    sub.parent = self.agents[mem.name]
+        if squads is None:
+            squads = int(getattr(env, "params", {}).get("squads", 1) or 1)
+        self.squads = squads
+        self.members = {mem.name: mem for mem in expand_team(index, squads)}
+        self.agents: dict[str, Agent] = {name: Agent(self, name, mem.kind)
+                                         for name, mem in self.members.items()}
+        for mem in self.members.values():
+            agent = self.agents[mem.name]
+            for slot, names in mem.subs.items():
+                many = index.kinds[mem.kind].slots[slot].many
+                group = [self.agents[n] for n in names]
+                agent.groups[slot] = group
+                for sub in group:
+                    agent.subs[sub.name if many else slot] = sub
+                    sub.parent = agent
         self.roots = self.roots_of_tree()
         self.actions: dict[str, tuple[str, dict]] = {}
+        self._getters: dict[tuple[str, str], Callable[[Agent, Any], Any]] = {}
+        #: Decide with the reference tree walk instead of generated code (tests compare them).
+        self.reference = False
 
     def roots_of_tree(self) -> list[Agent]:
         """Members with no controller above them."""
         return [a for a in self.agents.values() if a.parent is None]
 
-    def robots(self) -> list[m.RobotInst]:
-        return [mem for mem in self.program.index.team.members if isinstance(mem, m.RobotInst)]
+    def robots(self) -> list:
+        """The robots (`hitab_cli.hfa.members.Member`), in team order."""
+        return [mem for mem in self.members.values() if mem.is_robot]
+
+    def member(self, name: str) -> str:
+        """The run-time name of team member `name`: itself, or a replicated member's first copy."""
+        if name in self.agents:
+            return name
+        first = f"{name}[1]"
+        if first in self.agents:
+            return first
+        raise RuntimeError_(f"no team member {name!r}")
 
     def start(self) -> None:
         """Every member with `runs` starts its behavior from Start."""
         index = self.program.index
-        for mem in index.team.members:
-            agent = self.agents[mem.name]
+        for agent in self.agents.values():
             agent.current = None
-        for mem in index.team.members:
+        for mem in self.members.values():
             if mem.runs is not None:
                 self.agents[mem.name].run(mem.runs.name, _bindings(index, mem.kind, mem.runs.name,
                                                                     mem.runs.args))
@@ -525,45 +552,107 @@ class Team:
         if idle is not None:
             idle(agent.name)
 
-    def read_sensor(self, agent: Agent, decl: m.SensorFeature, bindings: dict[str, str]) -> Any:
+    def getter(self, kind: str, name: str) -> Callable[[Agent, dict[str, str] | None], Any]:
+        """A function `(agent, bindings) -> value` for feature `name` of agents of `kind`,
+        compiled once per kind and feature (the per-tick path does no lookups)."""
+        key = (kind, name)
+        got = self._getters.get(key)
+        if got is None:
+            got = self._getters[key] = self._compile_getter(kind, name)
+        return got
+
+    def _compile_getter(self, kind: str, name: str) -> Callable[[Agent, Any], Any]:
+        if name in ("done", "failed"):
+            return lambda agent, bindings: "true" if agent.flag(name) else "false"
+        if name == "counter":
+            return lambda agent, bindings: float(getattr(agent.current, "counter", 0))
+        index = self.program.index
+        decl = index.feature(kind, name)
+        if isinstance(decl, m.SensorFeature):
+            return self._sensor_getter(decl)
+        if isinstance(decl, m.DerivedFeature):
+            return self._derived_getter(kind, decl)
+        raise RuntimeError_(f"{kind} has no feature {name!r}")
+
+    def _sensor_getter(self, decl: m.SensorFeature) -> Callable[[Agent, Any], Any]:
         if decl.sensor is None:
-            raise RuntimeError_(f"feature {decl.name!r} names no sensor")
-        args = []
+            def missing(agent, bindings):
+                raise RuntimeError_(f"feature {decl.name!r} names no sensor")
+            return missing
+        sensor = decl.sensor.name
+        template = []
         for a in decl.sensor.args:
             v = a.value
             if isinstance(v, m.Ident):
-                args.append(bindings.get(v.name, v.name))
+                template.append((True, v.name))
             elif isinstance(v, m.Quantity):
-                args.append(to_si(v.value, v.unit))
+                template.append((False, to_si(v.value, v.unit)))
             else:
-                args.append(str(v))
-        raw = self.env.read(agent.name, decl.sensor.name, tuple(args))
-        if decl.type.kind == "categorical":
-            return str(raw).lower() if isinstance(raw, bool) else str(raw)
-        return float(from_si(float(raw), decl.type.unit))
+                template.append((False, str(v)))
+        fixed = tuple(v for _, v in template) if not any(b for b, _ in template) else None
+        categorical = decl.type.kind == "categorical"
+        unit = decl.type.unit
 
-    def derived(self, agent: Agent, decl: m.DerivedFeature) -> Any:
+        def read(agent: Agent, bindings: dict[str, str] | None) -> Any:
+            if fixed is not None:
+                args = fixed
+            else:
+                b = bindings or {}
+                args = tuple(b.get(v, v) if ident else v for ident, v in template)
+            raw = self.env.read(agent.name, sensor, args)
+            if categorical:
+                return str(raw).lower() if isinstance(raw, bool) else str(raw)
+            return float(from_si(float(raw), unit))
+
+        return read
+
+    def _derived_getter(self, kind: str, decl: m.DerivedFeature) -> Callable[[Agent, Any], Any]:
         src = decl.source
         if isinstance(src, m.Signal):
-            return self.agents[src.agent].top_behavior()
+            other = src.agent
+            return lambda agent, bindings: self.agents[self._signal_source(agent, other)] \
+                .top_behavior()
         if isinstance(src, m.PassedUp):
-            return agent.subs[src.slot].feature(src.feature)
-        subs = list(agent.subs.values())
+            slot, feature = src.slot, src.feature
+            return lambda agent, bindings: agent.subs[slot].feature(feature)
         index = self.program.index
-        if src.op in ("mean", "min", "max"):
-            vals = [s.feature(src.condition.feature.name) for s in subs]
-            if src.op == "mean":
-                return sum(vals) / len(vals)
-            return min(vals) if src.op == "min" else max(vals)
-        results = []
-        for s in subs:
-            pred = compile_condition(src.condition,
-                                     lambda n, k=s.kind: index.feature_info(k, n)
-                                     or BUILTIN_FEATURE_INFO.get(n),
-                                     lambda r: r.name)
-            results.append(pred(lambda key, s=s: s.feature(key)))
-        if src.op == "all":
-            return "true" if all(results) else "false"
-        if src.op == "any":
-            return "true" if any(results) else "false"
-        return float(sum(results))
+        op = src.op
+        if op in ("mean", "min", "max"):
+            fname = src.condition.feature.name
+
+            def stat(agent: Agent, bindings: Any) -> float:
+                vals = [s.feature(fname) for s in agent.subs.values()]
+                if op == "mean":
+                    return sum(vals) / len(vals)
+                return min(vals) if op == "min" else max(vals)
+
+            return stat
+        preds: dict[str, Any] = {}
+
+        def pred_for(sub_kind: str):
+            p = preds.get(sub_kind)
+            if p is None:
+                p = preds[sub_kind] = compile_condition(
+                    src.condition,
+                    lambda n, k=sub_kind: index.feature_info(k, n) or BUILTIN_FEATURE_INFO.get(n),
+                    lambda r: r.name)
+            return p
+
+        def aggregate(agent: Agent, bindings: Any) -> Any:
+            results = [pred_for(s.kind)(s.feature) for s in agent.subs.values()]
+            if op == "all":
+                return "true" if all(results) else "false"
+            if op == "any":
+                return "true" if any(results) else "false"
+            return float(sum(results))
+
+        return aggregate
+
+    def _signal_source(self, agent: Agent, other: str) -> str:
+        """The member whose behavior `behavior(other)` reads: `other`, or in a squad its copy
+        of the same squad."""
+        if other in self.agents:
+            return other
+        mem = self.members.get(agent.name)
+        squad = mem.squad if mem is not None else 1
+        return f"{other}[{squad}]"

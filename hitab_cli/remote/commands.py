@@ -115,7 +115,12 @@ def check_fits(setup, world: RemoteWorld) -> None:
     of the right kinds offering the sensors and actions the spec uses."""
     from hitab_cli.spec import model as m
 
+    from hitab_cli.hfa.members import has_squads
+
     where = f"the world at {world.url}"
+    if has_squads(setup.program.index):
+        raise WorldError("a team with a 'squad { }' block runs on the built-in world only; "
+                         f"{where} cannot lay out squads")
     if world.world_name != setup.world:
         raise WorldError(f"{where} serves {world.world_name!r}; the spec is for "
                          f"{setup.world!r}")

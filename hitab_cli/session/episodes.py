@@ -71,8 +71,11 @@ def make_team_world(setup: Setup, seed: int | None):
         return attach(setup, setup.remote, seed)
     from hitab_cli.worlds import AgentSlot, make_world
 
-    team = Team(setup.program, None)
-    slots = [AgentSlot(r.name, r.kind, r.at) for r in team.robots()]
+    from hitab_cli.worlds.catalog import catalog, resolve_params
+
+    params = resolve_params(catalog(setup.world), setup.spec_params, setup.overrides)
+    team = Team(setup.program, None, squads=int(params.get("squads", 1)))
+    slots = [AgentSlot(r.name, r.kind, r.at, r.squad) for r in team.robots()]
     world = make_world(setup.world, slots, setup.spec_params, setup.overrides, {"seed": seed})
     world.reset(seed)
     team.env = world

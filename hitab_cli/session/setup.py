@@ -64,6 +64,13 @@ def choose_agent(index: Index, automaton: str, agent: str | None) -> str:
     members = [m for m in (index.team.members if index.team else ()) if m.kind == kind]
     if agent is not None:
         names = [m.name for m in (index.team.members if index.team else ())]
+        template, sep, copy = agent.partition("[")
+        if sep and copy.endswith("]") and copy[:-1].isdigit() and template in names:
+            # a copy of a squad member (`left[3]`): the world checks the squad exists
+            if template not in [m.name for m in members]:
+                raise SessionError(f"{template} is not a {kind}; {automaton} is trained on a "
+                                   f"{kind}")
+            return agent
         if agent not in names:
             raise SessionError(f"no team member {agent!r}{suggest(agent, names)}")
         if agent not in [m.name for m in members]:

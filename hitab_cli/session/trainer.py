@@ -29,6 +29,8 @@ class Trainer:
         self.library = library
         self.adef = program.automaton(automaton)
         self.team = Team(program, env)
+        if agent not in self.team.agents and f"{agent}[1]" in self.team.agents:
+            agent = f"{agent}[1]"  # a member of the squad block: train its first copy
         if agent not in self.team.agents:
             raise SessionError(f"no team member {agent!r}; members: "
                                f"{', '.join(self.team.agents)}")
@@ -96,7 +98,7 @@ class Trainer:
                 up = up.parent
             if up is not None:
                 continue  # driven by a running controller above it
-            mem = index.members()[a.name]
+            mem = team.members[a.name]
             if mem.runs is not None and self._runnable(mem.runs.name, a.kind):
                 a.run(mem.runs.name, _bindings(index, a.kind, mem.runs.name, mem.runs.args))
                 drivers.append(a)

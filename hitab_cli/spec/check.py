@@ -497,6 +497,11 @@ def _check_derived(index: Index, kind: Kind, f: m.DerivedFeature) -> list[Diagno
     slots = kind.slots
     if isinstance(src, m.PassedUp):
         slot = slots.get(src.slot)
+        if slot is not None and slot.many:
+            return [error("E114", f"slot {src.slot!r} holds many subordinates, so it has no one "
+                                  f"{src.feature!r} to pass up; aggregate it instead (all, any or "
+                                  f"count of a condition; mean, min or max of a number)",
+                          src.span)]
         if slot is None:
             return [error("E100", f"controller {kind.name} has no slot {src.slot!r}"
                                   f"{suggest(src.slot, slots)}", src.span)]
@@ -922,6 +927,11 @@ def check_team(index: Index) -> list[Diagnostic]:
             continue
         members[mem.name] = mem
     placements_used: dict[str, str] = {}
+    first = next((mem for mem in team.members if _replicated(mem)), None)
+    if first is not None and cat is not None and "squads" not in cat.params:
+        out.append(error("E110", f"world {cat.name!r} lays out no squads (it has no 'squads' "
+                                 f"setting), so the team cannot have a squad block",
+                         first.span))
     for mem in team.members:
         kind = index.kinds.get(mem.kind)
         if kind is None:
@@ -965,6 +975,7 @@ def check_team(index: Index) -> list[Diagnostic]:
                     out.append(error("E100", f"no team member {sb.member!r}"
                                              f"{suggest(sb.member, members)}", sb.span))
                     continue
+                out.extend(_check_squad_binding(mem, sub, kind.slots[slot_name], sb))
                 want = kind.slots[slot_name].kind
                 if sub.kind != want:
                     out.append(error("E116", f"slot {slot_name!r} of {mem.kind} takes a {want}; "
@@ -977,6 +988,7 @@ def check_team(index: Index) -> list[Diagnostic]:
                 if s.name not in filled:
                     out.append(error("E116", f"slot {s.name!r} of {mem.name} is not filled",
                                      mem.span))
+        out.extend(_check_squad_member(mem))
         if mem.runs is not None:
             found = index.behavior(mem.kind, mem.runs.name)
             if found is None or found[0] == "builtin":
@@ -988,6 +1000,50 @@ def check_team(index: Index) -> list[Diagnostic]:
             diags, _, _ = _binding_values(index, params, mem.runs.args, {}, mem.runs.name,
                                           mem.runs.span, allow_unbound=False)
             out.extend(diags)
+    return out
+
+
+def _replicated(mem) -> bool:
+    """Whether a team member has several copies at run time (squad block or `per`)."""
+    return bool(mem.squad or getattr(mem, "per", None))
+
+
+def _check_squad_binding(mem, sub, slot: m.Slot, sb: m.SubBinding) -> list[Diagnostic]:
+    """A controller over a replicated member: same squad inside the block, else a many slot."""
+    if mem.squad:
+        if not sub.squad:
+            return [error("E116", f"{mem.name} is in the squad block, so it can only be over "
+                                  f"members of the same squad; {sub.name} is not in the block",
+                          sb.span)]
+        return []
+    per = getattr(mem, "per", None)
+    if per:
+        if not sub.squad:
+            return [error("E116", f"{mem.name} is 'per' squads, so it is over squad members; "
+                                  f"{sub.name} is not in the squad block", sb.span)]
+        if per > 1 and not slot.many:
+            return [error("E116", f"{mem.name} is over {per:g} squads' {sub.name}, but slot "
+                                  f"{slot.name!r} takes one member; declare it "
+                                  f"'{slot.name}: many {slot.kind}'", sb.span)]
+        return []
+    if _replicated(sub) and not slot.many:
+        return [error("E116", f"{sub.name} has one copy per "
+                              f"{'squad' if sub.squad else 'group of squads'}, but slot "
+                              f"{slot.name!r} takes one member; declare it "
+                              f"'{slot.name}: many {slot.kind}'", sb.span)]
+    return []
+
+
+def _check_squad_member(mem) -> list[Diagnostic]:
+    per = getattr(mem, "per", None)
+    out: list[Diagnostic] = []
+    if per is not None:
+        if mem.squad:
+            out.append(error("E116", f"{mem.name} is already one per squad (in the squad "
+                                     f"block); 'per' is for controllers outside it", mem.span))
+        elif not float(per).is_integer() or per < 1:
+            out.append(error("E116", f"'per' wants a whole number of squads (1 or more), got "
+                                     f"{per:g}", mem.span))
     return out
 
 

@@ -257,11 +257,12 @@ class AgentDecl:
 
 @dataclass(frozen=True)
 class Slot:
-    """A named subordinate of a controller: `left: Flockbot`."""
+    """A named subordinate of a controller: `left: Flockbot`, or `squads: many Squad`."""
 
     name: str
     kind: str
     span: Span
+    many: bool = False  # holds any number of subordinates of the kind
 
 
 @dataclass(frozen=True)
@@ -425,6 +426,7 @@ class RobotInst:
     at: str | None
     runs: Ref | None
     span: Span
+    squad: bool = False  # declared in the team's `squad { }` block: one copy per squad
 
 
 @dataclass(frozen=True)
@@ -445,6 +447,8 @@ class ControllerInst:
     subs: tuple[SubBinding, ...]
     runs: Ref | None
     span: Span
+    squad: bool = False  # declared in the team's `squad { }` block: one copy per squad
+    per: float | None = None  # `per N squads`: one copy per N consecutive squads (checked)
 
 
 @dataclass(frozen=True)

@@ -405,7 +405,9 @@ class _ToModel:
         slots, features, joints = [], [], []
         for c in rest:
             if c.data == "slot":
-                slots.append(m.Slot(str(c.children[0]), str(c.children[1]), self.span(c)))
+                many = len(c.children) == 3
+                slots.append(m.Slot(str(c.children[0]), str(c.children[-1]), self.span(c),
+                                    many))
             elif c.data == "derived_feature":
                 features.append(self.derived_feature(c))
             else:
@@ -488,31 +490,38 @@ class _ToModel:
         for c in t.children:
             if not hasattr(c, "data"):
                 name = str(c)
-            elif c.data == "robot_decl":
-                kids = list(c.children)
-                rname, kind = str(kids[0]), str(kids[1])
-                at = runs = None
-                for k in kids[2:]:
-                    if hasattr(k, "data"):
-                        runs = self.ref(k)
-                    else:
-                        at = str(k)
-                members.append(m.RobotInst(rname, kind, at, runs, self.span(c)))
+            elif c.data == "squad_block":
+                members.extend(self._team_member(k, squad=True) for k in c.children)
             else:
-                kids = list(c.children)
-                subs, runs = [], None
-                for k in kids[2:]:
-                    if k.data == "sub_binding":
-                        if len(k.children) == 2:
-                            subs.append(m.SubBinding(str(k.children[0]), str(k.children[1]),
-                                                     self.span(k)))
-                        else:
-                            subs.append(m.SubBinding(None, str(k.children[0]), self.span(k)))
-                    else:
-                        runs = self.ref(k)
-                members.append(m.ControllerInst(str(kids[0]), str(kids[1]), tuple(subs), runs,
-                                                self.span(c)))
+                members.append(self._team_member(c))
         return "teams", m.TeamDecl(name, tuple(members), self.span(t))
+
+    def _team_member(self, c, squad: bool = False):
+        kids = list(c.children)
+        if c.data == "robot_decl":
+            rname, kind = str(kids[0]), str(kids[1])
+            at = runs = None
+            for k in kids[2:]:
+                if hasattr(k, "data"):
+                    runs = self.ref(k)
+                else:
+                    at = str(k)
+            return m.RobotInst(rname, kind, at, runs, self.span(c), squad)
+        subs, runs, per = [], None, None
+        for k in kids[2:]:
+            if k.data == "sub_binding":
+                if len(k.children) == 2:
+                    subs.append(m.SubBinding(str(k.children[0]), str(k.children[1]),
+                                             self.span(k)))
+                else:
+                    subs.append(m.SubBinding(None, str(k.children[0]), self.span(k)))
+            elif k.data == "per_squads":
+                per = float(k.children[0])
+            else:
+                runs = self.ref(k)
+        return m.ControllerInst(str(kids[0]), str(kids[1]), tuple(subs), runs, self.span(c),
+                                squad, per)
+
 
     # ---------------------------------------------------------- values
     def quantity(self, t) -> m.Quantity:

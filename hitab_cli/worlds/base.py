@@ -16,11 +16,13 @@ from hitab_cli.worlds.catalog import WorldCatalog
 
 @dataclass(frozen=True)
 class AgentSlot:
-    """One robot the world must simulate: its id (team instance name), kind and placement."""
+    """One robot the world must simulate: its id (team instance name), kind, placement, and
+    the squad it belongs to (worlds that lay out several squads; 1 otherwise)."""
 
     id: str
     kind: str
     at: str | None = None
+    squad: int = 1
 
 
 class World(abc.ABC):
@@ -71,7 +73,10 @@ class World(abc.ABC):
 
     def idle(self, agent: str) -> None:
         """Make `agent` idle (what the Start state does): its kind's `stop` action, if any."""
-        kind = next((a.kind for a in self.agents if a.id == agent), None)
+        kinds = self.__dict__.get("_kind_of")
+        if kinds is None:
+            kinds = self._kind_of = {a.id: a.kind for a in self.agents}
+        kind = kinds.get(agent)
         info = self.catalog.kinds.get(kind) if kind else None
         if info is not None and "stop" in info.actions:
             self.act(agent, "stop", {})

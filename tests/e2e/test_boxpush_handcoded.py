@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from hitab_cli.session.batch import episode_seeds
 from hitab_cli.session.episodes import prepare, run_episode
 from hitab_cli.spec.check import load_checked
 
@@ -53,7 +54,7 @@ def test_hitab_run_json_render_and_set(tmp_path):
               "--set", "laser.noise=0.02", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     data = json.loads(r.stdout)
-    assert [e["seed"] for e in data["episodes"]] == [5, 6]
+    assert [e["seed"] for e in data["episodes"]] == episode_seeds(5, 2)
     assert set(data["episodes"][0]["metrics"]) >= {"box_distance", "max_abs_angle_deg",
                                                    "aligned_share"}
     assert data["successes"] == sum(e["success"] for e in data["episodes"])

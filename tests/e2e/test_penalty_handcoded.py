@@ -17,13 +17,14 @@ from pathlib import Path
 
 import pytest
 
+from hitab_cli.session.batch import episode_seeds
 from hitab_cli.session.episodes import prepare, run_episode
 from hitab_cli.spec.check import load, load_checked
 
 ROOT = Path(__file__).resolve().parents[2]
 SPEC = ROOT / "specs" / "penalty_handcoded.hitab"
 LIMIT = 60.0          # seconds: the penalty's time limit
-SEEDS = range(1, 31)  # as `hitab run -n 30 --seed 1`
+SEEDS = episode_seeds(1, 30)  # as `hitab run -n 30 --seed 1`
 
 # t(0.975, df) for the 95% interval of the mean time to kick
 T975 = {29: 2.045, 28: 2.048, 27: 2.052}
@@ -72,7 +73,7 @@ def test_hitab_run_json():
     assert data["world"] == "soccer"
     assert data["spec"].endswith("penalty_handcoded.hitab")
     episodes = data["episodes"]
-    assert [e["seed"] for e in episodes] == [1, 2, 3]
+    assert [e["seed"] for e in episodes] == SEEDS[:3]
     for e in episodes:
         assert set(e) == {"seed", "success", "ticks", "metrics"}
         assert isinstance(e["success"], bool) and e["ticks"] > 0

@@ -22,6 +22,10 @@ _DRIVE = ActionInfo(
         "A Flockbot's actual speed is this times its per-seed speed factor.",
 )
 _STOP = ActionInfo(doc="Stop and hold still (force-limited brake).")
+_ODOMETRY = SensorInfo(
+    kind="continuous", unit="m",
+    doc="Travelled: how far the robot has come along its starting heading since the episode "
+        "began (wheel odometry; negative when it backed up).")
 
 FLOCKBOT = KindInfo(
     sensors={
@@ -29,6 +33,7 @@ FLOCKBOT = KindInfo(
             kind="categorical", values=("false", "true"),
             doc="BumpPressed: whether the front bumper (within 50 deg of the heading) is "
                 "pressed: something within `flockbot.bump_reach` of it (the bumper's travel)."),
+        "odometry": _ODOMETRY,
     },
     actions={"drive": _DRIVE, "stop": _STOP},
     placements=("left", "right"),
@@ -48,6 +53,7 @@ PIONEER = KindInfo(
             doc="BoxAngle: angle of the longest line found by split-and-merge on the noisy "
                 "scan within `laser.line_range`, relative to the Pioneer's lateral axis; "
                 "> 0 when the box's left end is ahead. 0.0 when no line is found."),
+        "odometry": _ODOMETRY,
     },
     actions={"drive": _DRIVE, "stop": _STOP},
     placements=("middle",),
@@ -61,6 +67,14 @@ _p = param
 
 PARAMS: dict[str, ParamInfo] = {
     "seed": _p(0, int, "", "Episode seed: layout offsets, Flockbot speed mismatch, laser noise."),
+    "squads": _p(1, int, "", "Squads laid out in one large room, each in its own lane (a "
+                 "room.width x room.length cell of a grid; rows are separated by walls): two "
+                 "Flockbots, a Pioneer and a box each. A team's `squad { }` block has one copy "
+                 "per squad.", 1, 10000),
+    "squad.columns": _p(0, int, "", "Lanes side by side in each row of the grid (0: about the "
+                        "square root of squads).", 0, 10000),
+    "success.squads": _p(0.9, float, "", "With several squads: share of squads that must "
+                         "succeed for the episode to succeed.", 0.0, 1.0),
     "control_rate": _p(10.0, float, "Hz", "Control ticks per second (the HFA tick rate).",
                        1.0, 1000.0),
     "physics_rate": _p(100.0, float, "Hz", "Physics steps per second; must be a whole "

@@ -23,6 +23,13 @@ from hitab_cli.worlds.boxpush import laser
 from hitab_cli.worlds.boxpush.catalog import CATALOG
 from hitab_cli.worlds.catalog import suggest
 
+try:  # pymunk's cffi library: the fast path of BoxPushWorld.tick (see there)
+    from pymunk._chipmunk import lib as _cp
+
+    pymunk.Body()._body  # noqa: B018 - the handle attribute the fast path relies on
+except (ImportError, AttributeError):  # pragma: no cover - another pymunk layout
+    _cp = None
+
 G = 9.81
 FLOCKBOT_RADIUS = 0.089          # 7-inch robot
 FLOCKBOT_MASS = 1.0
@@ -47,6 +54,27 @@ def _world_vertices(shape) -> list[tuple[float, float]]:
     return [tuple(body.local_to_world(v)) for v in shape.get_vertices()]
 
 
+def _box_angle_deg(body) -> float:
+    """A box body's angle (deg), > 0 when its left end (-x) is ahead, in [-180, 180)."""
+    return (-math.degrees(body.angle) + 180.0) % 360.0 - 180.0
+
+
+def _travel(lane: dict[str, Any]) -> float:
+    """How far a squad's box has moved along the push direction (m)."""
+    return float(lane["box"].position.y) - lane["start"][1]
+
+
+def _split_edges(edges, longest: float) -> list[tuple[float, float, float, float]]:
+    """Each segment cut into equal collinear pieces no longer than `longest`."""
+    out = []
+    for x0, y0, x1, y1 in edges:
+        n = max(1, math.ceil(math.hypot(x1 - x0, y1 - y0) / longest))
+        xs = [x0 + (x1 - x0) * i / n for i in range(n)] + [x1]
+        ys = [y0 + (y1 - y0) * i / n for i in range(n)] + [y1]
+        out.extend((xs[i], ys[i], xs[i + 1], ys[i + 1]) for i in range(n))
+    return out
+
+
 def _edges(vertices) -> list[tuple[float, float, float, float]]:
     """The closed polygon through `vertices` as segments (x0, y0, x1, y1)."""
     return [(a[0], a[1], b[0], b[1]) for a, b in zip(vertices, vertices[1:] + vertices[:1])]
@@ -56,6 +84,10 @@ class BoxPushWorld(World):
     """Two Flockbots push a long box; a Pioneer measures its angle by laser (paper section 5)."""
 
     catalog = CATALOG
+    #: Batched sensing and stepping (one pass for every laser, culled geometry, chipmunk
+    #: calls without pymunk's wrappers); False runs the plain per-robot reference path, which
+    #: gives identical results (tests compare them).
+    batched = True
 
     def __init__(self, params: dict[str, Any], agents: list[AgentSlot]) -> None:
         super().__init__(params, agents)
@@ -77,24 +109,33 @@ class BoxPushWorld(World):
         if self._box_y0 + p["box.depth"] / 2 + FINISH_MARGIN + 0.5 > p["room.length"]:
             raise WorldError(f"room.length {p['room.length']:g} m leaves no room to push the "
                              f"box (pioneer.start_max {p['pioneer.start_max']:g} m)")
-        self._slots = self._check_agents(agents)
+        self.squads = int(p["squads"])
+        cols = int(p["squad.columns"]) or math.ceil(math.sqrt(self.squads))
+        self._columns = min(cols, self.squads)
+        self._rows = -(-self.squads // self._columns)
+        self._slots = self._check_agents(agents, self.squads)
         self.space: pymunk.Space | None = None
 
     # ----- agents -------------------------------------------------------------------------
 
     @staticmethod
-    def _check_agents(agents: list[AgentSlot]) -> dict[str, AgentSlot]:
+    def _check_agents(agents: list[AgentSlot], squads: int = 1) -> dict[str, AgentSlot]:
         """Validate kinds and placements; give agents without one the first free placement."""
         for slot in agents:
             if slot.kind not in CATALOG.kinds:
                 raise WorldError(f"world 'boxpush' has no robot kind {slot.kind!r}"
                                  f"{suggest(slot.kind, CATALOG.kinds)}; kinds: "
                                  f"{', '.join(CATALOG.kinds)}")
-        ids = [slot.id for slot in agents]
-        for rid in ids:
-            if ids.count(rid) > 1:
-                raise WorldError(f"agent {rid!r} is given twice")
-        taken: set[tuple[str, str]] = set()
+        ids = set()
+        for slot in agents:
+            if slot.id in ids:
+                raise WorldError(f"agent {slot.id!r} is given twice")
+            ids.add(slot.id)
+            if not 1 <= slot.squad <= squads:
+                raise WorldError(f"agent {slot.id!r} is in squad {slot.squad}; the world lays "
+                                 f"out {squads} squad{'s' if squads != 1 else ''} (--set "
+                                 f"squads=N)")
+        taken: set[tuple[int, str, str]] = set()
         for slot in agents:
             if slot.at is None:
                 continue
@@ -102,21 +143,22 @@ class BoxPushWorld(World):
             if slot.at not in places:
                 raise WorldError(f"{slot.kind} {slot.id!r} cannot be placed at {slot.at!r}"
                                  f"{suggest(slot.at, places)}; placements: {', '.join(places)}")
-            if (slot.kind, slot.at) in taken:
-                raise WorldError(f"placement {slot.at!r} of {slot.kind} is taken twice")
-            taken.add((slot.kind, slot.at))
+            if (slot.squad, slot.kind, slot.at) in taken:
+                raise WorldError(f"placement {slot.at!r} of {slot.kind} is taken twice"
+                                 + (f" in squad {slot.squad}" if squads > 1 else ""))
+            taken.add((slot.squad, slot.kind, slot.at))
         slots: dict[str, AgentSlot] = {}
         for slot in agents:
             at = slot.at
             if at is None:
                 places = CATALOG.kinds[slot.kind].placements
-                free = [p for p in places if (slot.kind, p) not in taken]
+                free = [p for p in places if (slot.squad, slot.kind, p) not in taken]
                 if not free:
                     raise WorldError(f"no free placement left for {slot.kind} {slot.id!r} "
                                      f"(placements: {', '.join(places)})")
                 at = free[0]
-                taken.add((slot.kind, at))
-            slots[slot.id] = AgentSlot(slot.id, slot.kind, at)
+                taken.add((slot.squad, slot.kind, at))
+            slots[slot.id] = AgentSlot(slot.id, slot.kind, at, slot.squad)
         return slots
 
     def _agent(self, agent: str) -> AgentSlot:
@@ -131,6 +173,12 @@ class BoxPushWorld(World):
 
     # ----- episode ------------------------------------------------------------------------
 
+    def lane_origin(self, squad: int) -> tuple[float, float]:
+        """World offset of squad `squad`'s lane (1-based): (0, 0) for the first of one squad."""
+        col, row = (squad - 1) % self._columns, (squad - 1) // self._columns
+        pitch = self.params["room.length"] + WALL_THICKNESS
+        return ((col - (self._columns - 1) / 2) * self.params["room.width"], row * pitch)
+
     def reset(self, seed: int) -> None:
         p = self.params
         self.seed = int(seed)
@@ -138,19 +186,6 @@ class BoxPushWorld(World):
         self.ticks = 0
         # SeedSequence wants non-negative entropy; negative seeds wrap around.
         self._seed_key = self.seed % 2**64
-        rng = np.random.default_rng(self._seed_key)
-        # Draws in a fixed order: mismatch, box, Flockbots (left, right), Pioneer.
-        hi = p["flockbot.speed_mismatch"]
-        lo = min(p["flockbot.speed_mismatch_min"], hi)
-        mismatch = float(rng.uniform(lo, hi)) * (1.0 if rng.random() < 0.5 else -1.0)
-        self.speed_factor = {"left": 1.0 + mismatch / 2, "right": 1.0 - mismatch / 2}
-        box_dx = float(rng.uniform(-0.05, 0.05))
-        box_da = math.radians(float(rng.uniform(-1.0, 1.0)))
-        fb_draw = {side: (float(rng.uniform(0.05, 0.3)), float(rng.uniform(-0.02, 0.02)),
-                          math.radians(float(rng.uniform(-0.5, 0.5))))
-                   for side in ("left", "right")}
-        pio_draw = (float(rng.uniform(p["pioneer.start_min"], p["pioneer.start_max"])),
-                    float(rng.uniform(-0.05, 0.05)), math.radians(float(rng.uniform(-1.0, 1.0))))
 
         space = pymunk.Space()
         space.threaded = False
@@ -167,10 +202,15 @@ class BoxPushWorld(World):
         self.space = space
         mu_contact = p["contact.friction"]
 
-        # Walls: static boxes just outside the room, so their inner faces are its boundary.
-        hw, ln, t = p["room.width"] / 2, p["room.length"], WALL_THICKNESS
-        walls = [(-hw - t, -t, hw + t, 0.0), (-hw - t, ln, hw + t, ln + t),
-                 (-hw - t, 0.0, -hw, ln), (hw, 0.0, hw + t, ln)]
+        # Walls: static boxes just outside the room, so their inner faces are its boundary;
+        # with several rows of lanes, each row's far wall is the next row's back wall.
+        w, ln, t = p["room.width"], p["room.length"], WALL_THICKNESS
+        hw = self._columns * w / 2
+        pitch = ln + t
+        top = self._rows * pitch - t
+        walls = [(-hw - t, -t, hw + t, 0.0), (-hw - t, top, hw + t, top + t),
+                 (-hw - t, 0.0, -hw, top), (hw, 0.0, hw + t, top)]
+        walls += [(-hw, r * pitch - t, hw, r * pitch) for r in range(1, self._rows)]
         wall_edges = []
         for x0, y0, x1, y1 in walls:
             corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
@@ -178,12 +218,57 @@ class BoxPushWorld(World):
             wall.friction = 0.5
             space.add(wall)
             wall_edges.extend(_edges(corners))
+        if self.squads > 1:
+            # Long walls as the laser sees them: pieces of at most 2 m, so each laser's pass
+            # culls the far ones (both paths cast against the same pieces).
+            wall_edges = _split_edges(wall_edges, 2.0)
         self._wall_edges = np.array(wall_edges, dtype=float)
+
+        by_squad: dict[int, list[AgentSlot]] = {}
+        for slot in self._slots.values():
+            by_squad.setdefault(slot.squad, []).append(slot)
+        self.robots: dict[str, dict[str, Any]] = {}
+        self.lanes: list[dict[str, Any]] = []
+        group = 0
+        for k in range(1, self.squads + 1):
+            group = self._lay_out_squad(k, by_squad.get(k, []), group, mu_contact)
+        first = self.lanes[0]
+        self.box, self.box_shape = first["box"], first["shape"]
+        self._box_start = first["start"]
+        self._scan_cache: dict[str, tuple[int, dict[str, Any]]] = {}
+        self._geometry_cache: tuple[int, Any] | None = None
+        self._noise_cache: tuple[int, np.ndarray] | None = None
+        self._geometry_plan: dict[str, Any] | None = None
+        self._angles: np.ndarray | None = None
+        self._pioneers = [rid for rid, r in self.robots.items() if r["slot"].kind == "Pioneer"]
+        self._pioneer_row = {rid: i for i, rid in enumerate(self._pioneers)}
+
+    def _lay_out_squad(self, k: int, slots: list[AgentSlot], group: int, mu_contact: float) -> int:
+        """Add squad `k`'s box and robots to the space; returns the last collision group used."""
+        p = self.params
+        space = self.space
+        ox, oy = self.lane_origin(k)
+        # Squad 1 draws from the episode seed alone (as a world of one squad always has).
+        rng = np.random.default_rng(self._seed_key if k == 1 else [self._seed_key, k])
+        # Draws in a fixed order: mismatch, box, Flockbots (left, right), Pioneer.
+        hi = p["flockbot.speed_mismatch"]
+        lo = min(p["flockbot.speed_mismatch_min"], hi)
+        mismatch = float(rng.uniform(lo, hi)) * (1.0 if rng.random() < 0.5 else -1.0)
+        speed_factor = {"left": 1.0 + mismatch / 2, "right": 1.0 - mismatch / 2}
+        if k == 1:
+            self.speed_factor = speed_factor
+        box_dx = float(rng.uniform(-0.05, 0.05))
+        box_da = math.radians(float(rng.uniform(-1.0, 1.0)))
+        fb_draw = {side: (float(rng.uniform(0.05, 0.3)), float(rng.uniform(-0.02, 0.02)),
+                          math.radians(float(rng.uniform(-0.5, 0.5))))
+                   for side in ("left", "right")}
+        pio_draw = (float(rng.uniform(p["pioneer.start_min"], p["pioneer.start_max"])),
+                    float(rng.uniform(-0.05, 0.05)), math.radians(float(rng.uniform(-1.0, 1.0))))
 
         # The box, with floor friction as force-limited pivots to the static body.
         bl, bd, bm = p["box.length"], p["box.depth"], p["box.mass"]
         box = pymunk.Body(bm, pymunk.moment_for_box(bm, (bl, bd)))
-        box.position = (box_dx, self._box_y0)
+        box.position = (ox + box_dx, oy + self._box_y0)
         box.angle = box_da
         box_shape = pymunk.Poly.create_box(box, (bl, bd))
         box_shape.friction = mu_contact
@@ -194,28 +279,32 @@ class BoxPushWorld(World):
             joint.max_bias = 0.0
             joint.max_force = p["box.friction"] * bm * G / FLOOR_JOINTS
             space.add(joint)
-        self.box, self.box_shape = box, box_shape
-        self._box_start = (float(box.position.x), float(box.position.y))
-        back_y = self._box_y0 - bd / 2   # the box's back face, before the angle offset
+        start = (float(box.position.x), float(box.position.y))
+        lane = {"squad": k, "box": box, "shape": box_shape, "start": start,
+                "far": oy + p["room.length"], "robots": [],
+                "max_angle": abs(_box_angle_deg(box)), "pushing": False, "push_ticks": 0,
+                "aligned_ticks": 0}
+        self.lanes.append(lane)
+        back_y = oy + self._box_y0 - bd / 2   # the box's back face, before the angle offset
+        bx = ox + box_dx
 
         # Robots, in a fixed order: Flockbots (left, right), then Pioneers, each with a
         # kinematic control body that carries its commanded velocity.
-        self.robots: dict[str, dict[str, Any]] = {}
-        order = sorted(self._slots.values(),
-                       key=lambda s: (s.kind != "Flockbot", s.at != "left", s.id))
-        for group, slot in enumerate(order, start=1):
+        order = sorted(slots, key=lambda s: (s.kind != "Flockbot", s.at != "left", s.id))
+        for slot in order:
+            group += 1
             if slot.kind == "Flockbot":
                 gap, dx, da = fb_draw[slot.at]
                 sign = -1.0 if slot.at == "left" else 1.0
-                x = box_dx + sign * (bl / 2 - FLOCKBOT_INSET) + dx
+                x = bx + sign * (bl / 2 - FLOCKBOT_INSET) + dx
                 pos = (x, back_y - FLOCKBOT_RADIUS - gap)
                 body = pymunk.Body(FLOCKBOT_MASS,
                                    pymunk.moment_for_circle(FLOCKBOT_MASS, 0, FLOCKBOT_RADIUS))
                 shape = pymunk.Circle(body, FLOCKBOT_RADIUS)
-                force, torque, factor = FLOCKBOT_FORCE, FLOCKBOT_TORQUE, self.speed_factor[slot.at]
+                force, torque, factor = FLOCKBOT_FORCE, FLOCKBOT_TORQUE, speed_factor[slot.at]
             else:
                 dist, dx, da = pio_draw
-                pos = (box_dx + dx, back_y - dist - LASER_OFFSET)
+                pos = (bx + dx, back_y - dist - LASER_OFFSET)
                 body = pymunk.Body(PIONEER_MASS,
                                    pymunk.moment_for_box(PIONEER_MASS, PIONEER_SIZE))
                 shape = pymunk.Poly.create_box(body, PIONEER_SIZE)
@@ -235,13 +324,10 @@ class BoxPushWorld(World):
             space.add(body, shape, control, pivot, gear)
             self.robots[slot.id] = {"slot": slot, "body": body, "shape": shape,
                                     "control": control, "speed": 0.0, "factor": factor,
-                                    "group": group, "action": "stop"}
-
-        self._scan_cache: dict[str, tuple[int, dict[str, Any]]] = {}
-        self._push_ticks = 0
-        self._aligned_ticks = 0
-        self._max_angle = abs(self._true_angle())
-        self._pushing = False
+                                    "group": group, "action": "stop", "lane": lane,
+                                    "start": (pos, body.angle)}
+            lane["robots"].append(slot.id)
+        return group
 
     # ----- sensors ------------------------------------------------------------------------
 
@@ -255,38 +341,125 @@ class BoxPushWorld(World):
             raise WorldError(f"sensor {sensor!r} takes no parameters, got {tuple(args)!r}")
         if sensor == "bump":
             return "true" if self._bumped(agent) else "false"
+        if sensor == "odometry":
+            return self._odometry(agent)
         scan = self.scan(agent)
         return scan["distance"] if sensor == "laser.distance" else scan["box_angle"]
+
+    def _odometry(self, agent: str) -> float:
+        robot = self.robots[agent]
+        (x0, y0), h0 = robot["start"]
+        pos = robot["body"].position
+        return float((pos.x - x0) * math.cos(h0) + (pos.y - y0) * math.sin(h0))
 
     def _bumped(self, agent: str) -> bool:
         """Whether any point of the front bumper arc is within `flockbot.bump_reach` of a shape."""
         robot = self.robots[agent]
+        cached = robot.get("bump")
+        if cached is not None and cached[0] == self.ticks:
+            return cached[1]
         body = robot["body"]
         filt = pymunk.ShapeFilter(group=robot["group"])
+        reach = self.params["flockbot.bump_reach"]
+        # Anything within `reach` of a point on the rim is within radius + reach of the centre,
+        # so when nothing is, no bumper point can be pressed (one query instead of five).
+        if not self.batched:
+            pressed = self._bumper_pressed(body, filt, reach)
+        elif self.space.point_query_nearest(body.position, FLOCKBOT_RADIUS + reach,
+                                            filt) is None:
+            pressed = False
+        else:
+            pressed = self._bumper_pressed(body, filt, reach)
+        robot["bump"] = (self.ticks, pressed)
+        return pressed
+
+    def _bumper_pressed(self, body, filt, reach: float) -> bool:
         for a in (-BUMP_ARC, -BUMP_ARC / 2, 0.0, BUMP_ARC / 2, BUMP_ARC):
             t = body.angle + a
             pt = (body.position.x + FLOCKBOT_RADIUS * math.cos(t),
                   body.position.y + FLOCKBOT_RADIUS * math.sin(t))
-            hit = self.space.point_query_nearest(pt, self.params["flockbot.bump_reach"], filt)
+            hit = self.space.point_query_nearest(pt, reach, filt)
             if hit is not None:
                 return True
         return False
 
-    def _geometry(self, exclude_group: int) -> tuple[np.ndarray, np.ndarray]:
-        """Edges and circles of every shape the laser can see, all but robot `exclude_group`'s."""
-        edges = list(_edges(_world_vertices(self.box_shape)))
-        circles = []
+    def _all_geometry(self) -> dict[str, np.ndarray]:
+        """This tick's laser-visible shapes: edges (walls, boxes, Pioneers) and circles
+        (Flockbots), each with its owner's collision group (0: walls and boxes); cached per
+        tick. With one squad the edges are pymunk's own vertices; with several they are
+        computed for all bodies at once."""
+        cached = self._geometry_cache
+        if cached is not None and cached[0] == self.ticks:
+            return cached[1]
+        out = self._geometry_one() if self.squads == 1 else self._geometry_many()
+        self._geometry_cache = (self.ticks, out)
+        return out
+
+    def _geometry_one(self) -> dict[str, np.ndarray]:
+        edges = [self._wall_edges]
+        owner = [np.zeros(len(self._wall_edges), dtype=np.int64)]
+        for lane in self.lanes:
+            e = np.array(_edges(_world_vertices(lane["shape"])), dtype=float)
+            edges.append(e)
+            owner.append(np.zeros(len(e), dtype=np.int64))
+        circles, c_owner = [], []
         for r in self.robots.values():
-            if r["group"] == exclude_group:
-                continue
             shape = r["shape"]
             if isinstance(shape, pymunk.Circle):
                 c = r["body"].position
                 circles.append((float(c.x), float(c.y), shape.radius))
+                c_owner.append(r["group"])
             else:
-                edges.extend(_edges(_world_vertices(shape)))
-        edges_arr = np.concatenate((self._wall_edges, np.array(edges, dtype=float)))
-        return edges_arr, np.array(circles, dtype=float).reshape(-1, 3)
+                e = np.array(_edges(_world_vertices(shape)), dtype=float)
+                edges.append(e)
+                owner.append(np.full(len(e), r["group"], dtype=np.int64))
+        return {"edges": np.concatenate(edges), "edge_owner": np.concatenate(owner),
+                "circles": np.array(circles, dtype=float).reshape(-1, 3),
+                "circle_owner": np.array(c_owner, dtype=np.int64)}
+
+    def _geometry_many(self) -> dict[str, np.ndarray]:
+        g = self._geometry_plan
+        if g is None:
+            polys = [lane["box"] for lane in self.lanes]
+            local = [np.array([tuple(v) for v in self.lanes[0]["shape"].get_vertices()])]
+            pio = [r for r in self.robots.values() if r["slot"].kind == "Pioneer"]
+            fb = [r for r in self.robots.values() if r["slot"].kind == "Flockbot"]
+            g = self._geometry_plan = {
+                "boxes": polys, "box_local": local[0],
+                "pioneers": [r["body"] for r in pio],
+                "pioneer_local": np.array([tuple(v) for v in pio[0]["shape"].get_vertices()])
+                if pio else np.zeros((0, 2)),
+                "pioneer_group": np.array([r["group"] for r in pio], dtype=np.int64),
+                "flockbots": [r["body"] for r in fb],
+                "flockbot_group": np.array([r["group"] for r in fb], dtype=np.int64)}
+
+        def corners(bodies, local):
+            if not bodies:
+                return np.zeros((0, 4))
+            pose = np.array([(b.position.x, b.position.y, b.angle) for b in bodies])
+            c, s = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]
+            x = pose[:, :1] + local[None, :, 0] * c - local[None, :, 1] * s
+            y = pose[:, 1:2] + local[None, :, 0] * s + local[None, :, 1] * c
+            x1, y1 = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
+            return np.stack((x, y, x1, y1), axis=-1).reshape(-1, 4)
+
+        box_edges = corners(g["boxes"], g["box_local"])
+        pio_edges = corners(g["pioneers"], g["pioneer_local"])
+        n_v = len(g["pioneer_local"])
+        fb = g["flockbots"]
+        circles = np.array([(b.position.x, b.position.y, FLOCKBOT_RADIUS) for b in fb],
+                           dtype=float).reshape(-1, 3)
+        return {"edges": np.concatenate((self._wall_edges, box_edges, pio_edges)),
+                "edge_owner": np.concatenate((np.zeros(len(self._wall_edges) + len(box_edges),
+                                                       dtype=np.int64),
+                                              np.repeat(g["pioneer_group"], n_v))),
+                "circles": circles, "circle_owner": g["flockbot_group"]}
+
+    def _geometry(self, exclude_group: int) -> tuple[np.ndarray, np.ndarray]:
+        """Edges and circles the laser of robot `exclude_group` can see: all shapes but its own."""
+        g = self._all_geometry()
+        return (g["edges"][g["edge_owner"] != exclude_group],
+                g["circles"][g["circle_owner"] != exclude_group])
 
     def _laser_pose(self, agent: str) -> tuple[float, float, float]:
         body = self.robots[agent]["body"]
@@ -297,8 +470,11 @@ class BoxPushWorld(World):
     def scan(self, agent: str) -> dict[str, Any]:
         """This tick's laser scan of Pioneer `agent` and the features derived from it (cached).
 
-        The range noise is drawn from a generator seeded by (seed, agent, tick), so a scan does
-        not depend on which earlier scans were read.
+        The range noise comes from a generator seeded by (seed, Pioneer, tick) with one squad,
+        and from one generator per (seed, tick) with several (Pioneer i takes row i), so a scan
+        does not depend on which earlier scans were read. With `batched` (the default) the
+        first scan asked for in a tick casts every Pioneer's laser in one vectorized pass;
+        otherwise each scan is cast alone against every shape (the reference path).
         """
         slot = self._agent(agent)
         if slot.kind != "Pioneer":
@@ -306,26 +482,78 @@ class BoxPushWorld(World):
         cached = self._scan_cache.get(agent)
         if cached is not None and cached[0] == self.ticks:
             return cached[1]
+        if self.batched:
+            self._scan_all()
+            return self._scan_cache[agent][1]
         p = self.params
         robot = self.robots[agent]
         ox, oy, h = self._laser_pose(agent)
-        angles = laser.ray_angles(p["laser.rays"])
+        angles = self._ray_angles()
         edges, circles = self._geometry(robot["group"])
         true = laser.cast_geometry((ox, oy), h, angles, p["laser.range"], edges, circles)
-        rng = np.random.default_rng([self._seed_key, robot["group"], self.ticks])
-        ranges = laser.add_noise(true, p["laser.noise"], rng)
-        lines = laser.extract_lines(angles, ranges, p["laser.line_range"],
-                                    threshold=max(0.03, 4.0 * p["laser.noise"]))
+        ranges = self._noisy(agent, true)
+        lines = laser._extract_lines_reference(angles, ranges, p["laser.line_range"],
+                                               threshold=self._line_threshold())
+        out = self._scan_result((ox, oy), h, angles, ranges, lines)
+        self._scan_cache[agent] = (self.ticks, out)
+        return out
+
+    def _scan_all(self) -> None:
+        """Every Pioneer's scan of this tick, cast, noised and line-extracted in batches."""
+        p = self.params
+        ids = self._pioneers
+        if not ids:
+            return
+        poses = [self._laser_pose(a) for a in ids]
+        origins = np.array([(x, y) for x, y, _ in poses], dtype=float)
+        headings = np.array([h for _, _, h in poses], dtype=float)
+        angles = self._ray_angles()
+        g = self._all_geometry()
+        owners = np.array([self.robots[a]["group"] for a in ids], dtype=np.int64)
+        true = laser.cast_many(origins, headings, angles, p["laser.range"], g["edges"],
+                               g["circles"], owners=owners, edge_owners=g["edge_owner"],
+                               circle_owners=g["circle_owner"])
+        ranges = np.stack([self._noisy(a, true[i]) for i, a in enumerate(ids)])
+        many = laser.extract_lines_many(angles, ranges, p["laser.line_range"],
+                                        threshold=self._line_threshold())
+        for i, a in enumerate(ids):
+            out = self._scan_result((poses[i][0], poses[i][1]), poses[i][2], angles,
+                                    ranges[i], many[i])
+            self._scan_cache[a] = (self.ticks, out)
+
+    def _ray_angles(self) -> np.ndarray:
+        if self._angles is None:
+            self._angles = laser.ray_angles(self.params["laser.rays"])
+            self._angles.setflags(write=False)
+        return self._angles
+
+    def _line_threshold(self) -> float:
+        return max(0.03, 4.0 * self.params["laser.noise"])
+
+    def _noisy(self, agent: str, true: np.ndarray) -> np.ndarray:
+        """`true` ranges of `agent`'s laser with this tick's noise (see `scan`)."""
+        sigma = self.params["laser.noise"]
+        if self.squads == 1:
+            rng = np.random.default_rng([self._seed_key, self.robots[agent]["group"],
+                                         self.ticks])
+            return laser.add_noise(true, sigma, rng)
+        cached = self._noise_cache
+        if cached is None or cached[0] != self.ticks:
+            rng = np.random.default_rng([self._seed_key, 0, self.ticks])
+            cached = self._noise_cache = (self.ticks, rng.standard_normal(
+                (len(self._pioneers), len(true))))
+        noisy = true + cached[1][self._pioneer_row[agent]] * sigma
+        return np.where(np.isfinite(true), np.maximum(noisy, 0.0), np.inf)
+
+    def _scan_result(self, origin, h: float, angles, ranges, lines) -> dict[str, Any]:
         line = laser.box_line(lines)
         if line is not None:
             distance, box_angle = line.distance, line.angle
         else:
-            distance = laser.fallback_distance(angles, ranges, p["laser.range"])
+            distance = laser.fallback_distance(angles, ranges, self.params["laser.range"])
             box_angle = 0.0
-        out = {"origin": (ox, oy), "heading": h, "angles": angles, "ranges": ranges,
-               "line": line, "distance": float(distance), "box_angle": float(box_angle)}
-        self._scan_cache[agent] = (self.ticks, out)
-        return out
+        return {"origin": origin, "heading": h, "angles": angles, "ranges": ranges,
+                "line": line, "distance": float(distance), "box_angle": float(box_angle)}
 
     # ----- actions ------------------------------------------------------------------------
 
@@ -364,58 +592,108 @@ class BoxPushWorld(World):
         robots = list(self.robots.values())
         dt = self._physics_dt
         step = self.space.step
-        for _ in range(self._substeps):
-            for r in robots:
-                h = r["body"].angle
-                s = r["speed"]
-                r["control"].velocity = (s * math.cos(h), s * math.sin(h))
-            step(dt)
+        moving = []
+        for r in robots:
+            if r["speed"] != 0.0 or not self.batched:
+                moving.append((r["body"], r["control"], r["speed"]))
+            elif not r.get("still"):
+                # A stopped robot's control body is set still once, not every substep.
+                r["control"].velocity = (0.0, 0.0)
+            r["still"] = r["speed"] == 0.0 and self.batched
+        if _cp is not None and self.batched:
+            # The same chipmunk calls as `body.angle` / `control.velocity = ...`, without
+            # pymunk's per-attribute Python wrappers (this loop runs per robot per substep).
+            get_angle, set_velocity = _cp.cpBodyGetAngle, _cp.cpBodySetVelocity
+            handles = [(body._body, control._body, s) for body, control, s in moving]
+            cos, sin = math.cos, math.sin
+            for _ in range(self._substeps):
+                for b, c, s in handles:
+                    h = get_angle(b)
+                    set_velocity(c, (s * cos(h), s * sin(h)))
+                step(dt)
+        else:
+            for _ in range(self._substeps):
+                for body, control, s in moving:
+                    h = body.angle
+                    control.velocity = (s * math.cos(h), s * math.sin(h))
+                step(dt)
         self.ticks += 1
         self.time = self.ticks * self._control_dt
-        angle = abs(self._true_angle())
-        self._max_angle = max(self._max_angle, angle)
-        if not self._pushing and self._box_travel() >= PUSH_START:
-            self._pushing = True
-        if self._pushing:
-            self._push_ticks += 1
-            if angle <= self.params["alpha"]:
-                self._aligned_ticks += 1
+        alpha = self.params["alpha"]
+        for lane in self.lanes:
+            angle = abs(_box_angle_deg(lane["box"]))
+            lane["max_angle"] = max(lane["max_angle"], angle)
+            if not lane["pushing"] and _travel(lane) >= PUSH_START:
+                lane["pushing"] = True
+            if lane["pushing"]:
+                lane["push_ticks"] += 1
+                if angle <= alpha:
+                    lane["aligned_ticks"] += 1
 
     # ----- ground truth and metrics -------------------------------------------------------
 
     def _true_angle(self) -> float:
-        """True box angle (deg), > 0 when the left end (-x) is ahead, in [-180, 180)."""
-        return (-math.degrees(self.box.angle) + 180.0) % 360.0 - 180.0
+        """True angle (deg) of the first squad's box, > 0 when its left end (-x) is ahead."""
+        return _box_angle_deg(self.box)
 
     def _box_travel(self) -> float:
-        return float(self.box.position.y) - self._box_start[1]
+        return _travel(self.lanes[0])
+
+    def _lane_metrics(self, lane: dict[str, Any]) -> dict[str, Any]:
+        pt = lane["push_ticks"]
+        return {
+            "box_distance": round(_travel(lane), 6),
+            "max_abs_angle_deg": round(lane["max_angle"], 6),
+            "aligned_share": round(lane["aligned_ticks"] / pt if pt else 0.0, 6),
+            "push_seconds": round(pt * self._control_dt, 6),
+        }
+
+    def _lane_success(self, m: dict[str, Any]) -> bool:
+        return (m["box_distance"] >= self.params["success.distance"]
+                and m["aligned_share"] >= self.params["success.share"])
+
+    def squad_metrics(self) -> list[dict[str, Any]]:
+        """Per squad: box distance, largest |angle|, aligned share, push time, success."""
+        out = []
+        for lane in self.lanes:
+            m = self._lane_metrics(lane)
+            m["success"] = self._lane_success(m)
+            out.append(m)
+        return out
 
     def metrics(self) -> dict[str, Any]:
-        share = self._aligned_ticks / self._push_ticks if self._push_ticks else 0.0
+        if self.squads == 1:
+            return {**self._lane_metrics(self.lanes[0]), "time": round(self.time, 6)}
+        per = self.squad_metrics()
+        ok = sum(m["success"] for m in per)
+        dist = [m["box_distance"] for m in per]
         return {
-            "box_distance": round(self._box_travel(), 6),
-            "max_abs_angle_deg": round(self._max_angle, 6),
-            "aligned_share": round(share, 6),
-            "push_seconds": round(self._push_ticks * self._control_dt, 6),
+            "squads": self.squads,
+            "squads_succeeded": ok,
+            "squad_share": round(ok / self.squads, 6),
+            "box_distance_mean": round(sum(dist) / len(dist), 6),
+            "box_distance_min": min(dist),
+            "max_abs_angle_deg": max(m["max_abs_angle_deg"] for m in per),
+            "aligned_share_min": min(m["aligned_share"] for m in per),
             "time": round(self.time, 6),
         }
 
     def success(self) -> bool:
-        m = self.metrics()
-        return (m["box_distance"] >= self.params["success.distance"]
-                and m["aligned_share"] >= self.params["success.share"])
+        if self.squads == 1:
+            return self._lane_success(self._lane_metrics(self.lanes[0]))
+        return self.metrics()["squad_share"] >= self.params["success.squads"]
 
     def finished(self) -> bool:
         if self.space is None:
             return False
-        front = max(v[1] for v in _world_vertices(self.box_shape))
-        return (front >= self.params["room.length"] - FINISH_MARGIN
-                or self.time >= self.params["episode.seconds"] - 1e-9)
+        if self.time >= self.params["episode.seconds"] - 1e-9:
+            return True
+        return all(max(v[1] for v in _world_vertices(lane["shape"])) >= lane["far"] - FINISH_MARGIN
+                   for lane in self.lanes)
 
     def truth(self) -> dict[str, Any]:
         if self.space is None:
             return {}
-        box = self.box
         robots = {}
         for rid, r in self.robots.items():
             body, slot = r["body"], r["slot"]
@@ -423,24 +701,29 @@ class BoxPushWorld(World):
                      "y": float(body.position.y),
                      "heading_deg": math.degrees(body.angle - math.pi / 2),
                      "speed": float(body.velocity.length), "action": r["action"]}
+            if self.squads > 1:
+                entry["squad"] = slot.squad
             if slot.kind == "Flockbot":
                 entry["touching_box"] = self._touching_box(rid)
                 entry["speed_factor"] = r["factor"]
             else:
                 ox, oy, _ = self._laser_pose(rid)
-                entry["distance_to_box"] = float(self.box_shape.point_query((ox, oy)).distance)
+                entry["distance_to_box"] = float(
+                    r["lane"]["shape"].point_query((ox, oy)).distance)
             robots[rid] = entry
-        return {
-            "box": {"x": float(box.position.x), "y": float(box.position.y),
-                    "angle_deg": self._true_angle(), "travel": self._box_travel()},
-            "robots": robots,
-            "time": self.time,
-        }
+        boxes = [{"x": float(lane["box"].position.x), "y": float(lane["box"].position.y),
+                  "angle_deg": _box_angle_deg(lane["box"]), "travel": _travel(lane)}
+                 for lane in self.lanes]
+        out = {"box": boxes[0], "robots": robots, "time": self.time}
+        if self.squads > 1:
+            out["boxes"] = boxes
+        return out
 
     def _touching_box(self, agent: str) -> bool:
         """Whether Flockbot `agent` is within `flockbot.bump_reach` of the box anywhere on its rim."""
-        body = self.robots[agent]["body"]
-        d = self.box_shape.point_query((body.position.x, body.position.y)).distance
+        robot = self.robots[agent]
+        body = robot["body"]
+        d = robot["lane"]["shape"].point_query((body.position.x, body.position.y)).distance
         return d - FLOCKBOT_RADIUS <= self.params["flockbot.bump_reach"]
 
     # ----- drawing ------------------------------------------------------------------------
@@ -451,13 +734,19 @@ class BoxPushWorld(World):
         if self.space is None:
             raise WorldError("the world has not been reset yet")
         p = self.params
-        hw, ln = p["room.width"] / 2, p["room.length"]
+        hw = self._columns * p["room.width"] / 2
+        ln = self._rows * (p["room.length"] + WALL_THICKNESS) - WALL_THICKNESS
+        few = self.squads <= 4    # many squads: no scans or names, they would hide the robots
         canvas = draw.Canvas((-hw, 0.0, hw, ln), size)
         canvas.polygon([(-hw, 0.0), (hw, 0.0), (hw, ln), (-hw, ln)], fill=(245, 245, 240),
                        outline=(60, 60, 60), width=3)
+        pitch = p["room.length"] + WALL_THICKNESS
+        for row in range(1, self._rows):
+            canvas.line([(-hw, row * pitch - WALL_THICKNESS / 2),
+                         (hw, row * pitch - WALL_THICKNESS / 2)], fill=(60, 60, 60), width=2)
         lines = []
         for rid, r in self.robots.items():
-            if r["slot"].kind != "Pioneer":
+            if r["slot"].kind != "Pioneer" or not few:
                 continue
             scan = self.scan(rid)
             ox, oy = scan["origin"]
@@ -473,8 +762,9 @@ class BoxPushWorld(World):
                 lines.append([(ox + sx * math.cos(h) - sy * math.sin(h),
                                oy + sx * math.sin(h) + sy * math.cos(h))
                               for sx, sy in (line.start, line.end)])
-        canvas.polygon([tuple(v) for v in _world_vertices(self.box_shape)],
-                       fill=(196, 150, 92), outline=(110, 80, 40), width=2)
+        for lane in self.lanes:
+            canvas.polygon([tuple(v) for v in _world_vertices(lane["shape"])],
+                           fill=(196, 150, 92), outline=(110, 80, 40), width=2 if few else 1)
         for ends in lines:     # the extracted box line, over the box it should match
             canvas.line(ends, fill=(200, 0, 160), width=3)
         colours = {"left": (40, 90, 220), "right": (30, 160, 70), "middle": (210, 50, 40)}
@@ -492,9 +782,17 @@ class BoxPushWorld(World):
                 nose = PIONEER_SIZE[0] / 2
             canvas.line([(x, y), (x + nose * math.cos(h), y + nose * math.sin(h))],
                         fill=(255, 255, 255), width=2)
+            if not few:
+                continue
             text = rid if rid not in labels else f"{rid}: {labels[rid]}"
             canvas.text((x, y - nose - 0.08), text, fill=(20, 20, 20), anchor="ma")
-        canvas.text((-hw + 0.05, ln - 0.05),
-                    f"t={self.time:.1f}s  angle={self._true_angle():+.1f} deg  "
-                    f"pushed={self._box_travel():.2f} m", fill=(20, 20, 20), anchor="la")
+        if self.squads == 1:
+            status = (f"t={self.time:.1f}s  angle={self._true_angle():+.1f} deg  "
+                      f"pushed={self._box_travel():.2f} m")
+        else:
+            m = self.metrics()
+            status = (f"t={self.time:.1f}s  {self.squads} squads  pushed "
+                      f"{m['box_distance_mean']:.2f} m on average  "
+                      f"{m['squads_succeeded']} succeeded")
+        canvas.text((-hw + 0.05, ln - 0.05), status, fill=(20, 20, 20), anchor="la")
         return canvas.image

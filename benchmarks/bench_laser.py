@@ -1,0 +1,139 @@
+"""Speed of the Pioneer laser: line extraction, and casting the scans of a swarm at once.
+
+Run: python benchmarks/bench_laser.py [--quick]
+
+Prints microseconds per scan; the figures compared in a row come from the same run, each
+the best of several interleaved repeats (the machine may be shared):
+- split-and-merge: `_extract_lines_reference` (the original) vs `extract_lines` scan by
+  scan and `extract_lines_many` on all of them at once, on scans of the box-pushing world
+  (a few seeds, every few ticks of the hand-coded team);
+- casting: `cast_many` vs `cast_geometry` per laser with every shape but its own robot's
+  (what the world does today), and vs `cast_geometry` per laser given only the shapes near
+  it, for 10, 100 and 333 Pioneers in a large field where each sees ~16 edges and 2
+  circles and hundreds of shapes are out of range.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+sys.path.insert(0, str(HERE))
+
+from bench_worlds import BOXPUSH_TEAM, _boxpush_controller  # noqa: E402
+
+from hitab_cli.worlds import make_world  # noqa: E402
+from hitab_cli.worlds.boxpush import laser  # noqa: E402
+
+
+def best_of(fns: dict, repeats: int) -> dict:
+    """Best wall time (s) of each callable, the callables run interleaved `repeats` times."""
+    best = {name: math.inf for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            best[name] = min(best[name], time.perf_counter() - t0)
+    return best
+
+
+def world_scans(seeds: int, every: int) -> tuple[list, float, float]:
+    """(angles, ranges) of the Pioneer's scans in hand-coded box-pushing episodes."""
+    world = make_world("boxpush", BOXPUSH_TEAM, {})
+    scans = []
+    for seed in range(seeds):
+        world.reset(seed)
+        world.__dict__.pop("_bench_state", None)
+        tick = 0
+        while not world.finished():
+            _boxpush_controller(world)
+            if tick % every == 0:
+                scan = world.scan("pioneer")
+                scans.append((scan["angles"], scan["ranges"]))
+            world.tick()
+            tick += 1
+    p = world.params
+    return scans, p["laser.line_range"], max(0.03, 4.0 * p["laser.noise"])
+
+
+def bench_extraction(quick: bool) -> None:
+    scans, line_range, threshold = world_scans(2 if quick else 4, 4)
+    for angles, ranges in scans:
+        new = laser.extract_lines(angles, ranges, line_range, threshold)
+        assert new == laser._extract_lines_reference(angles, ranges, line_range, threshold)
+    angles = scans[0][0]
+    rows = np.array([r for _, r in scans])
+    assert laser.extract_lines_many(angles, rows, line_range, threshold) == [
+        laser.extract_lines(a, r, line_range, threshold) for a, r in scans]
+    best = best_of({
+        "reference": lambda: [laser._extract_lines_reference(a, r, line_range, threshold)
+                              for a, r in scans],
+        "new": lambda: [laser.extract_lines(a, r, line_range, threshold) for a, r in scans],
+        "many": lambda: laser.extract_lines_many(angles, rows, line_range, threshold),
+    }, 3 if quick else 7)
+    ref, new, many = (best[k] / len(scans) * 1e6 for k in ("reference", "new", "many"))
+    print(f"split-and-merge on {len(scans)} box-pushing scans (us per scan):")
+    print(f"  reference {ref:8.1f}   extract_lines {new:8.1f} ({ref / new:4.2f}x)   "
+          f"extract_lines_many {many:8.1f} ({ref / many:4.2f}x)")
+
+
+def swarm_field(n: int, seed: int = 0, spacing: float = 20.0):
+    """n Pioneers on a grid `spacing` m apart, each with 4 obstacles and 2 Flockbots within
+    6 m (16 edges, 2 circles), so everything else is out of the laser's 8 m (the scene the
+    cast_many tests check, tests/worlds/test_laser_fast.py)."""
+    from tests.worlds.test_laser_fast import swarm_field as field
+
+    return field(np.random.default_rng(seed), n, spacing)
+
+
+def bench_casting(quick: bool) -> None:
+    angles = laser.ray_angles(181)
+    max_range = 8.0
+    print("casting 181-ray scans (us per scan):")
+    print(f"  {'lasers':>6} {'shapes':>6} {'cast_many':>10} {'per laser, all':>15} "
+          f"{'per laser, near':>16} {'vs all':>8} {'vs near':>8}")
+    for n in (10, 100, 333):
+        o, h, edges, circles, owners, eo, co = swarm_field(n)
+        sample = range(min(n, 4 if quick else 10))     # per-laser casts of every shape are slow
+        own = [(eo != owners[i], co != owners[i]) for i in range(n)]
+        near = []
+        for i in range(n):
+            ke = own[i][0] & (np.hypot(*(edges[:, :2].T - o[i][:, None])) < max_range + 2.0)
+            kc = own[i][1] & (np.hypot(*(circles[:, :2].T - o[i][:, None])) < max_range + 1.0)
+            near.append((edges[ke], circles[kc]))
+        many = laser.cast_many(o, h, angles, max_range, edges, circles, owners, eo, co)
+        for i in sample:
+            ref = laser.cast_geometry(o[i], h[i], angles, max_range, edges[own[i][0]],
+                                      circles[own[i][1]])
+            assert ref.tobytes() == many[i].tobytes()
+        best = best_of({
+            "many": lambda: laser.cast_many(o, h, angles, max_range, edges, circles, owners,
+                                            eo, co),
+            "all": lambda: [laser.cast_geometry(o[i], h[i], angles, max_range,
+                                                edges[own[i][0]], circles[own[i][1]])
+                            for i in sample],
+            "near": lambda: [laser.cast_geometry(o[i], h[i], angles, max_range, *near[i])
+                             for i in range(n)],
+        }, 3 if quick else 5)
+        t_many = best["many"] / n * 1e6
+        t_all = best["all"] / len(sample) * 1e6
+        t_near = best["near"] / n * 1e6
+        print(f"  {n:6d} {len(edges) + len(circles):6d} {t_many:10.1f} {t_all:15.1f} "
+              f"{t_near:16.1f} {t_all / t_many:7.0f}x {t_near / t_many:7.1f}x")
+
+
+def main(argv: list[str]) -> int:
+    quick = "--quick" in argv
+    bench_extraction(quick)
+    bench_casting(quick)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

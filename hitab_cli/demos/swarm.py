@@ -1,0 +1,100 @@
+"""The swarm: box-pushing squads under platoons and one swarm controller (seed 000 section 4).
+
+Every squad runs the box-pushing demo's automata, rebuilt from its committed logs; the three
+automata above them (SquadMain, PlatoonMain, SwarmMain) come from demos/swarm/logs. The world
+lays out `squads` squads in one large room.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from hitab_cli.demos.common import Trained, scratch_dir, train_logs
+from hitab_cli.resources import project_path
+
+__all__ = ["SPEC", "SquadRun", "run_swarm", "scratch_dir", "train"]
+
+SPEC = "specs/boxpush_swarm.hitab"
+SQUAD_SPEC = "specs/boxpush_controller.hitab"
+ORDER = ["SquadMain", "PlatoonMain", "SwarmMain"]
+
+
+def train(library_dir: Path) -> tuple[Trained, Trained]:
+    """One library with the squads' automata and the swarm's, rebuilt from the logs."""
+    squads = train_logs("squad", project_path(SQUAD_SPEC),
+                        project_path("demos/boxpush/logs/controller"), library_dir)
+    top = train_logs("swarm", project_path(SPEC), project_path("demos/swarm/logs"),
+                     library_dir, ORDER)
+    return squads, top
+
+
+@dataclass
+class SquadRun:
+    """One swarm episode: world metrics, per-squad results and how fast it ran."""
+
+    squads: int
+    seed: int
+    robots: int
+    agents: int
+    metrics: dict[str, Any]
+    per_squad: list[dict[str, Any]]
+    wall_seconds: float
+    success: bool
+    swarm_done_at: float | None = None   # simulated time SwarmMain said Done
+    frames: list = field(default_factory=list, repr=False)
+
+    @property
+    def sim_seconds(self) -> float:
+        return float(self.metrics["time"])
+
+    @property
+    def speed(self) -> float:
+        """Simulated seconds per wall-clock second."""
+        return self.sim_seconds / self.wall_seconds if self.wall_seconds > 0 else float("inf")
+
+    def to_data(self) -> dict[str, Any]:
+        return {"squads": self.squads, "seed": self.seed, "robots": self.robots,
+                "agents": self.agents, "metrics": self.metrics, "success": self.success,
+                "wall_seconds": round(self.wall_seconds, 3),
+                "sim_seconds_per_wall_second": round(self.speed, 3),
+                "swarm_done_at": self.swarm_done_at,
+                "per_squad": self.per_squad}
+
+
+def run_swarm(library, squads: int, seed: int, sets: dict[str, str] | None = None,
+              render: bool = False, frame_every: int = 5,
+              on_tick: Callable[[int, int], None] | None = None,
+              until_done: bool = True) -> SquadRun:
+    """Run the swarm spec for one episode of `squads` squads, until SwarmMain says Done
+    (`until_done`) or the episode ends; `on_tick(ticks, most ticks)` reports progress."""
+    from hitab_cli.session.episodes import labels, make_team_world, prepare
+    from hitab_cli.spec.check import load_checked
+
+    overrides = {**(sets or {}), "squads": str(squads)}
+    setup = prepare(load_checked(project_path(SPEC)), overrides, library)
+    team, world = make_team_world(setup, seed)
+    team.start()
+    limit = int(world.params["episode.seconds"] / world.control_dt + 1e-9)
+    frames: list = []
+    if render:
+        frames.append(world.render(labels(team), 640))
+    swarm = team.agents.get("swarm")
+    done_at = None
+    start = time.perf_counter()
+    for t in range(limit):
+        team.tick()
+        world.tick()
+        if done_at is None and swarm is not None and swarm.flag("done"):
+            done_at = round(world.time, 6)
+        if render and (t + 1) % frame_every == 0:
+            frames.append(world.render(labels(team), 640))
+        if on_tick is not None:
+            on_tick(t + 1, limit)
+        if world.finished() or (until_done and done_at is not None):
+            break
+    wall = time.perf_counter() - start
+    return SquadRun(squads, seed, len(team.robots()), len(team.agents), world.metrics(),
+                    world.squad_metrics(), wall, bool(world.success()), done_at, frames)

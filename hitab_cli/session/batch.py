@@ -1,0 +1,263 @@
+"""Many episodes of one spec: their world seeds, and running them in this process, on local
+worker processes (joblib) or on a Dask cluster, always with the same results in seed order.
+
+Workers get a `Recipe` (plain texts: the spec files, the `--set` values, the library entries),
+never a compiled `Setup` (it holds closures), so a worker on another machine needs no shared
+filesystem; each worker process builds the Setup once per recipe and keeps it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+import threading
+from collections import OrderedDict
+from concurrent.futures import CancelledError
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path, PurePosixPath
+from typing import Callable, Sequence
+
+import hitab_cli
+from hitab_cli.errors import ClusterError, DependencyError, HitabError
+from hitab_cli.session.episodes import EpisodeResult, Setup, prepare, run_episode
+from hitab_cli.spec.index import Index
+
+Progress = Callable[[EpisodeResult], None]
+
+
+def episode_seeds(seed: int, n: int) -> list[int]:
+    """World seeds of episodes 0..n-1 for `--seed seed`: child i of `SeedSequence(seed)`.
+
+    Child i does not depend on `n`, so the seeds of a short run start those of a longer one.
+    """
+    import numpy as np
+
+    if seed < 0:
+        raise HitabError(f"a seed is a non-negative integer, got {seed}")
+    children = np.random.SeedSequence(seed).spawn(n)
+    return [int(c.generate_state(1, dtype=np.uint32)[0]) for c in children]
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """Everything a worker needs to build a spec's Setup itself, as plain picklable text.
+
+    `files` are (path relative to the main spec's folder, text) pairs, the main spec first;
+    `library` holds (automaton name, entry JSON without its samples) pairs.
+    """
+
+    files: tuple[tuple[str, str], ...]
+    sets: tuple[tuple[str, str], ...] = ()
+    library: tuple[tuple[str, str], ...] = ()
+    version: str = hitab_cli.__version__
+
+    @cached_property
+    def digest(self) -> str:
+        """A hash of the whole recipe: workers keep one Setup per digest."""
+        blob = json.dumps([self.files, self.sets, self.library, self.version])
+        return hashlib.sha256(blob.encode("utf-8")).hexdigest()
+
+    def build(self) -> Setup:
+        """Compile the recipe into a Setup, as `prepare` does for the spec files themselves."""
+        from hitab_cli.spec.check import load_checked
+
+        if self.version != hitab_cli.__version__:
+            raise ClusterError(f"this worker runs hitab {hitab_cli.__version__}, the episodes "
+                               f"were sent by hitab {self.version}: install the same version")
+        rels = [PurePosixPath(os.path.normpath(p).replace(os.sep, "/")) for p, _ in self.files]
+        # a used file may sit above the main spec's folder ("../x.hitab"): nest the main deeper
+        up = max(r.parts.count("..") for r in rels)
+        with tempfile.TemporaryDirectory(prefix="hitab-recipe-") as tmp:
+            home = Path(tmp, *(["up"] * up))
+            for rel, (_, text) in zip(rels, self.files):
+                target = Path(os.path.normpath(home / rel))
+                target.parent.mkdir(parents=True, exist_ok=True)
+                with open(target, "w", encoding="utf-8", newline="") as fh:
+                    fh.write(text)
+            index = load_checked(home / rels[0])
+        library = _Entries(dict(self.library)) if self.library else None
+        return prepare(index, dict(self.sets), library)
+
+
+class _Entries:
+    """A behavior library held in memory (what `apply_library` reads: `names` and `load`)."""
+
+    def __init__(self, entries: dict[str, str]) -> None:
+        self._entries = entries
+
+    def names(self) -> list[str]:
+        return sorted(self._entries)
+
+    def load(self, name: str):
+        from hitab_cli.learn.jsonio import loads_strict
+        from hitab_cli.learn.library import LibraryEntry
+
+        source = f"library entry {name}"
+        return LibraryEntry.from_data(loads_strict(self._entries[name], source), source)
+
+
+def make_recipe(index: Index, sets: dict[str, str] | None = None, library=None) -> Recipe:
+    """The recipe of a loaded spec with its `--set` values and behavior library (or None)."""
+    from hitab_cli.learn.jsonio import dumps_stable
+    from hitab_cli.session.library import runtime_data
+
+    home = Path(index.main.path).parent
+    files = tuple((Path(os.path.relpath(f.path, home)).as_posix(), f.source)
+                  for f in index.files)
+    entries: tuple[tuple[str, str], ...] = ()
+    if library is not None:
+        names = set(library.names())
+        entries = tuple((n, dumps_stable(runtime_data(library.load(n))))
+                        for n in index.automata if n in names)
+    return Recipe(files, tuple(sorted((sets or {}).items())), entries)
+
+
+_SETUPS: OrderedDict[str, Setup] = OrderedDict()
+_SETUPS_LOCK = threading.Lock()
+_SETUPS_KEPT = 4  # recipes a long-lived worker keeps compiled
+
+
+def _setup_for(recipe: Recipe) -> Setup:
+    with _SETUPS_LOCK:
+        setup = _SETUPS.get(recipe.digest)
+        if setup is None:
+            setup = _SETUPS[recipe.digest] = recipe.build()
+            while len(_SETUPS) > _SETUPS_KEPT:
+                _SETUPS.popitem(last=False)
+        _SETUPS.move_to_end(recipe.digest)
+        return setup
+
+
+def _episode(recipe: Recipe, i: int, seed: int) -> tuple[int, EpisodeResult]:
+    """One episode on a worker: (its index, its result)."""
+    return i, run_episode(_setup_for(recipe), seed)
+
+
+def run_batch(seeds: Sequence[int], *, setup: Setup | None = None, recipe: Recipe | None = None,
+              workers: int = 1, scheduler: str | None = None, progress: Progress | None = None,
+              frames: list | None = None) -> list[EpisodeResult]:
+    """Run one episode per seed; the results come back in seed order whatever runs them.
+
+    With `workers=1` and no `scheduler` the episodes run here, on `setup` (or one built from
+    `recipe`); otherwise `recipe` goes to `workers` local processes or to the Dask scheduler
+    at `scheduler` (tcp://HOST:PORT). With `frames` (a list) the first episode runs here and
+    is drawn into it. `progress(result)` is called as each episode finishes.
+    """
+    seeds = [int(s) for s in seeds]
+    if workers < 1:
+        raise HitabError(f"workers must be at least 1, got {workers}")
+    if scheduler is not None and workers != 1:
+        raise HitabError("episodes run either on local workers or on a Dask scheduler, not both")
+    parallel = workers != 1 or scheduler is not None
+    if setup is None and recipe is None:
+        raise HitabError("run_batch needs a setup or a recipe")
+    if parallel and recipe is None:
+        raise HitabError("episodes on other processes need a recipe (make_recipe)")
+    if parallel and setup is not None and setup.remote is not None:
+        raise HitabError("a served world runs one episode at a time: use one worker")
+    here = setup
+    done: list[tuple[int, EpisodeResult]] = []
+
+    def run_here(i: int) -> None:
+        nonlocal here
+        if here is None:
+            here = recipe.build()
+        result = run_episode(here, seeds[i], frames if i == 0 else None)
+        done.append((i, result))
+        if progress is not None:
+            progress(result)
+
+    rest = list(enumerate(seeds))
+    if frames is not None and seeds:
+        first, rest = rest[:1], rest[1:]
+    else:
+        first = []
+    if not parallel:
+        for i, _ in first + rest:
+            run_here(i)
+    elif scheduler is not None:
+        _run_dask(recipe, rest, scheduler, lambda: [run_here(i) for i, _ in first], done,
+                  progress)
+    else:
+        for i, _ in first:
+            run_here(i)
+        _run_local(recipe, rest, workers, done, progress, here)
+    return [r for _, r in sorted(done, key=lambda pair: pair[0])]
+
+
+def _run_local(recipe: Recipe, tasks: list[tuple[int, int]], workers: int,
+               done: list, progress: Progress | None, setup: Setup | None = None) -> None:
+    if not tasks:
+        return
+    from joblib import Parallel, delayed
+    from joblib.externals.loky.process_executor import TerminatedWorkerError
+
+    import multiprocessing
+
+    # Where processes can fork, they start in milliseconds with the Setup already built
+    # (seeded into the cache below); elsewhere loky starts fresh interpreters that build it.
+    fork = "fork" in multiprocessing.get_all_start_methods()
+    if fork:
+        if setup is None:
+            _setup_for(recipe)
+        else:
+            with _SETUPS_LOCK:
+                _SETUPS[recipe.digest] = setup
+    try:
+        if fork:
+            # joblib's multiprocessing backend returns whole batches only: run the episodes
+            # in chunks on one pool so the progress bar still moves.
+            size = max(4 * workers, -(-len(tasks) // 4))
+            with Parallel(n_jobs=workers, backend="multiprocessing") as parallel:
+                for k in range(0, len(tasks), size):
+                    chunk = tasks[k:k + size]
+                    for pair in parallel(delayed(_episode)(recipe, i, s) for i, s in chunk):
+                        done.append(pair)
+                        if progress is not None:
+                            progress(pair[1])
+            return
+        jobs = (delayed(_episode)(recipe, i, s) for i, s in tasks)
+        for pair in Parallel(n_jobs=workers, backend="loky",
+                             return_as="generator_unordered")(jobs):
+            done.append(pair)
+            if progress is not None:
+                progress(pair[1])
+    except TerminatedWorkerError as exc:
+        raise ClusterError(f"a worker process died: {exc}") from None
+
+
+def _run_dask(recipe: Recipe, tasks: list[tuple[int, int]], address: str,
+              meanwhile: Callable[[], object], done: list, progress: Progress | None) -> None:
+    """Send `tasks` to the cluster, call `meanwhile()` while it works, then collect them."""
+    try:
+        from distributed import Client, KilledWorker, as_completed
+        from distributed.comm import CommClosedError
+    except ImportError:
+        raise DependencyError('--scheduler needs Dask distributed: pip install "hitab[cluster]"'
+                              ) from None
+    try:
+        client = Client(address, timeout=10, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ClusterError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
+    try:
+        futures = []
+        if tasks:
+            shared = client.scatter(recipe, broadcast=True)
+            futures = client.map(_episode, [shared] * len(tasks), [i for i, _ in tasks],
+                                 [s for _, s in tasks], pure=False)
+        meanwhile()
+        for future in as_completed(futures, loop=client.loop):
+            pair = future.result()
+            done.append(pair)
+            if progress is not None:
+                progress(pair[1])
+    except KilledWorker as exc:
+        raise ClusterError(f"Dask workers died running an episode: {exc}") from None
+    except (CommClosedError, CancelledError) as exc:  # the scheduler went away
+        raise ClusterError(f"lost the Dask scheduler at {address}: {exc or 'cancelled'}"
+                           ) from None
+    finally:
+        client.close()
