@@ -549,7 +549,8 @@ def _gap_exceeds(sa: _Piece, sb: _Piece, limit: float) -> bool:
 
 def _occluded(lo: int, hi: int, fit, angles: np.ndarray, ranges: np.ndarray,
               threshold: float) -> bool:
-    """`_occluded_between` for the rays strictly between rays `lo` and `hi`, line `fit`."""
+    """Whether every ray strictly between rays `lo` and `hi` hit something in front of the
+    line `fit`, i.e. the line is hidden there rather than absent."""
     if hi - lo <= 1:
         return True
     cx, cy, dx, dy = fit
@@ -796,20 +797,7 @@ def _occluded_between(a: _Segment, b: _Segment, merged: _Segment, angles: np.nda
                       ranges: np.ndarray, threshold: float) -> bool:
     """Whether every ray between `a` and `b` (in scan order) hit something in front of the
     merged line, i.e. the line is hidden there rather than absent."""
-    lo, hi = int(a.rays[-1]), int(b.rays[0])
-    if hi - lo <= 1:
-        return True
-    cx, cy, dx, dy = merged.fit
-    nx, ny = dy, -dx                  # a unit normal ...
-    depth = cx * nx + cy * ny
-    if depth < 0:                     # ... pointing away from the sensor
-        nx, ny, depth = -nx, -ny, -depth
-    between = slice(lo + 1, hi)
-    r = ranges[between]
-    along = np.cos(angles[between]) * nx + np.sin(angles[between]) * ny
-    with np.errstate(divide="ignore", invalid="ignore"):
-        line_range = np.where(along > 1e-9, depth / along, np.inf)
-    return bool(np.all(np.isfinite(r) & (r < line_range - threshold)))
+    return _occluded(int(a.rays[-1]), int(b.rays[0]), merged.fit, angles, ranges, threshold)
 
 
 def _extract_lines_reference(angles, ranges, line_range: float,
