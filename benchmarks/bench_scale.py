@@ -111,19 +111,26 @@ def tree_figures() -> tuple[float, float]:
             timeit(lambda: est.predict(X), repeat=7, number=300))
 
 
-def workers_figures(n: int) -> tuple[float, float, bool]:
+def workers_figures(n: int, repeat: int) -> tuple[float, float, bool]:
+    """Median wall times of `n` penalty episodes on 1 and 2 local workers (alternating runs,
+    each starting its workers as one `hitab run --workers` does), and whether they agree."""
     from hitab_cli.session.batch import episode_seeds, make_recipe, run_batch
+    from hitab_cli.session.episodes import prepare
     from hitab_cli.spec.check import load_checked
 
     index = load_checked(ROOT / "specs" / "penalty_handcoded.hitab")
-    recipe = make_recipe(index)
+    setup, recipe = prepare(index), make_recipe(index)
     seeds = episode_seeds(1, n)
-    out = {}
-    for w in (1, 2):
-        t0 = time.perf_counter()
-        res = run_batch(seeds, recipe=recipe, workers=w)
-        out[w] = (time.perf_counter() - t0, [r.to_data() for r in res])
-    return out[1][0], out[2][0], out[1][1] == out[2][1]
+    times: dict[int, list[float]] = {1: [], 2: []}
+    results: dict[int, list] = {}
+    for _ in range(repeat):
+        for w in (1, 2):
+            t0 = time.perf_counter()
+            res = run_batch(seeds, setup=setup, recipe=recipe, workers=w)
+            times[w].append(time.perf_counter() - t0)
+            results[w] = [r.to_data() for r in res]
+    return (statistics.median(times[1]), statistics.median(times[2]),
+            results[1] == results[2])
 
 
 def check_figures(runs: int) -> tuple[float, float]:
@@ -193,11 +200,11 @@ def main(argv: list[str] | None = None) -> int:
             f"{ok}/{k} boxes pushed 2.5 m within alpha; {r.sim_seconds:.1f} s simulated "
             f"in {r.wall_seconds:.1f} s; target at K=333 >= 10x, >= 90%")
 
-    for n in ([8] if quick else [40, 400]):
-        one, two, same = workers_figures(n)
+    for n, repeat in ([(8, 2)] if quick else [(40, 7), (400, 2)]):
+        one, two, same = workers_figures(n, repeat)
         row(f"hitab run, {n} penalty episodes: 1 vs 2 workers", f"{one / two:.2f}x",
-            f"{one:.2f} s vs {two:.2f} s (with starting the workers), identical results: "
-            f"{'yes' if same else 'NO'}; target >= 1.6x at 40")
+            f"median {one:.2f} s vs {two:.2f} s of {repeat} runs, starting the workers each "
+            f"time; identical results: {'yes' if same else 'NO'}; target >= 1.6x at 40")
 
     check, typer = check_figures(3 if quick else 10)
     row("hitab check specs/ start-up vs python -c 'import typer'", f"{check / typer:.2f}x",
