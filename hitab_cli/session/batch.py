@@ -1,9 +1,11 @@
 """Many episodes of one spec: their world seeds, and running them in this process, on local
-worker processes (joblib) or on a Dask cluster, always with the same results in seed order.
+worker processes (forked on Linux, joblib's loky elsewhere) or on a Dask cluster, always with
+the same results in seed order.
 
 Workers get a `Recipe` (plain texts: the spec files, the `--set` values, the library entries),
 never a compiled `Setup` (it holds closures), so a worker on another machine needs no shared
-filesystem; each worker process builds the Setup once per recipe and keeps it.
+filesystem; each worker process builds the Setup once per recipe and keeps it (a forked one
+inherits it).
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import sys
 import tempfile
 import threading
 from collections import OrderedDict
@@ -190,42 +193,52 @@ def run_batch(seeds: Sequence[int], *, setup: Setup | None = None, recipe: Recip
 
 def _run_local(recipe: Recipe, tasks: list[tuple[int, int]], workers: int,
                done: list, progress: Progress | None, setup: Setup | None = None) -> None:
+    """Run `tasks` on `workers` local processes, reporting each episode as it finishes.
+
+    On Linux the workers are forked: they start in milliseconds with the Setup already built
+    (seeded into the cache first), and a process pool hands out one episode at a time.
+    Elsewhere joblib's loky starts fresh interpreters, which build the Setup from the recipe.
+    (joblib's own fork backend returns whole batches only, which cost a third of the gain.)
+    """
     if not tasks:
+        return
+    if sys.platform.startswith("linux"):
+        _run_forked(recipe, tasks, workers, done, progress, setup)
         return
     from joblib import Parallel, delayed
     from joblib.externals.loky.process_executor import TerminatedWorkerError
 
-    import multiprocessing
-
-    # Where processes can fork, they start in milliseconds with the Setup already built
-    # (seeded into the cache below); elsewhere loky starts fresh interpreters that build it.
-    fork = "fork" in multiprocessing.get_all_start_methods()
-    if fork:
-        if setup is None:
-            _setup_for(recipe)
-        else:
-            with _SETUPS_LOCK:
-                _SETUPS[recipe.digest] = setup
+    jobs = (delayed(_episode)(recipe, i, s) for i, s in tasks)
     try:
-        if fork:
-            # joblib's multiprocessing backend returns whole batches only: run the episodes
-            # in chunks on one pool so the progress bar still moves.
-            size = max(4 * workers, -(-len(tasks) // 4))
-            with Parallel(n_jobs=workers, backend="multiprocessing") as parallel:
-                for k in range(0, len(tasks), size):
-                    chunk = tasks[k:k + size]
-                    for pair in parallel(delayed(_episode)(recipe, i, s) for i, s in chunk):
-                        done.append(pair)
-                        if progress is not None:
-                            progress(pair[1])
-            return
-        jobs = (delayed(_episode)(recipe, i, s) for i, s in tasks)
         for pair in Parallel(n_jobs=workers, backend="loky",
                              return_as="generator_unordered")(jobs):
             done.append(pair)
             if progress is not None:
                 progress(pair[1])
     except TerminatedWorkerError as exc:
+        raise ClusterError(f"a worker process died: {exc}") from None
+
+
+def _run_forked(recipe: Recipe, tasks: list[tuple[int, int]], workers: int,
+                done: list, progress: Progress | None, setup: Setup | None) -> None:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    if setup is None:
+        _setup_for(recipe)
+    else:
+        with _SETUPS_LOCK:
+            _SETUPS[recipe.digest] = setup
+    try:
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as ex:
+            futures = [ex.submit(_episode, recipe, i, s) for i, s in tasks]
+            for future in as_completed(futures):
+                pair = future.result()
+                done.append(pair)
+                if progress is not None:
+                    progress(pair[1])
+    except BrokenProcessPool as exc:
         raise ClusterError(f"a worker process died: {exc}") from None
 
 
