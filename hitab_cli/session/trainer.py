@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from hitab_cli.errors import SessionError
+from hitab_cli.errors import HitabError, SessionError
 from hitab_cli.hfa.runtime import Agent, HFAInstance, Program, Team
 from hitab_cli.session.library import Demonstration, check_entry_fits
 from hitab_cli.session.log import LogWriter, spec_identity
@@ -29,11 +29,11 @@ class Trainer:
         self.library = library
         self.adef = program.automaton(automaton)
         self.team = Team(program, env)
-        if agent not in self.team.agents and f"{agent}[1]" in self.team.agents:
-            agent = f"{agent}[1]"  # a member of the squad block: train its first copy
-        if agent not in self.team.agents:
+        try:
+            agent = self.team.member(agent)  # a squad-block member: its first copy
+        except HitabError:
             raise SessionError(f"no team member {agent!r}; members: "
-                               f"{', '.join(self.team.agents)}")
+                               f"{', '.join(self.team.agents)}") from None
         self.agent: Agent = self.team.agents[agent]
         if self.agent.kind != self.adef.kind:
             raise SessionError(f"{automaton} is for {self.adef.kind}; {agent} is a "
