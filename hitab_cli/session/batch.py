@@ -202,7 +202,7 @@ def _run_local(recipe: Recipe, tasks: list[tuple[int, int]], workers: int,
     """
     if not tasks:
         return
-    if sys.platform.startswith("linux"):
+    if _forks():
         _run_forked(recipe, tasks, workers, done, progress, setup)
         return
     from joblib import Parallel, delayed
@@ -217,6 +217,11 @@ def _run_local(recipe: Recipe, tasks: list[tuple[int, int]], workers: int,
                 progress(pair[1])
     except TerminatedWorkerError as exc:
         raise ClusterError(f"a worker process died: {exc}") from None
+
+
+def _forks() -> bool:
+    """Whether local workers are forked from this process (Linux) or started fresh (loky)."""
+    return sys.platform.startswith("linux")
 
 
 def _run_forked(recipe: Recipe, tasks: list[tuple[int, int]], workers: int,

@@ -131,6 +131,19 @@ def test_two_workers_give_the_serial_results_in_seed_order(penalty, serial):
     assert sorted(r.seed for r in seen) == sorted(seeds)
 
 
+def test_fresh_interpreter_workers_give_the_serial_results(penalty, serial, monkeypatch):
+    # Where processes cannot fork, joblib's loky starts fresh interpreters that build the
+    # Setup from the recipe alone.
+    import hitab_cli.session.batch as batch
+
+    monkeypatch.setattr(batch, "_forks", lambda: False)
+    seeds, expected = serial
+    seen = []
+    results = run_batch(seeds, recipe=penalty[1], workers=2, progress=seen.append)
+    assert data(results) == expected
+    assert sorted(r.seed for r in seen) == sorted(seeds)
+
+
 def test_a_behavior_library_travels_with_the_recipe(tmp_path):
     index = load_checked(ROOT / "specs" / "boxpush_controller.hitab")
     digest, text = spec_identity(index)
