@@ -420,12 +420,11 @@ class BoxPushWorld(World):
     def _geometry_many(self) -> dict[str, np.ndarray]:
         g = self._geometry_plan
         if g is None:
-            polys = [lane["box"] for lane in self.lanes]
-            local = [np.array([tuple(v) for v in self.lanes[0]["shape"].get_vertices()])]
             pio = [r for r in self.robots.values() if r["slot"].kind == "Pioneer"]
             fb = [r for r in self.robots.values() if r["slot"].kind == "Flockbot"]
             g = self._geometry_plan = {
-                "boxes": polys, "box_local": local[0],
+                "boxes": [lane["box"] for lane in self.lanes],
+                "box_local": np.array([tuple(v) for v in self.lanes[0]["shape"].get_vertices()]),
                 "pioneers": [r["body"] for r in pio],
                 "pioneer_local": np.array([tuple(v) for v in pio[0]["shape"].get_vertices()])
                 if pio else np.zeros((0, 2)),
