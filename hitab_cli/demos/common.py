@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import atexit
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -103,4 +104,7 @@ def evaluate(team: str, spec: Path, library, seeds: list[int], sets: dict[str, s
 
 
 def scratch_dir() -> Path:
-    return Path(tempfile.mkdtemp(prefix="hitab-demo-"))
+    """A new scratch folder for a demo's libraries and recorded logs, removed at exit."""
+    tmp = tempfile.TemporaryDirectory(prefix="hitab-demo-")
+    atexit.register(tmp.cleanup)
+    return Path(tmp.name)

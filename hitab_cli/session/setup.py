@@ -174,18 +174,25 @@ def resimulate(log: LogContents, index: Index, library=None, verify: bool = Fals
     ticks. Returns (session, list of differences); with `verify` the first difference raises.
     With `world_url`, the world served there is reset with the log's seed and used instead.
     """
-    h = log.header
-    if h.get("format") != LOG_FORMAT:
+    if log.header.get("format") != LOG_FORMAT:
         raise LogError(f"{log.path}: unsupported log format")
     import tempfile
 
-    from hitab_cli.learn.jsonio import write_atomic
-    from hitab_cli.learn.library import Library, LibraryEntry
+    from hitab_cli.learn.library import Library
 
-    memory = MemoryLog()
     # the session runs on the library entries it ran on when recorded (kept in the log);
-    # what it saves lands in a scratch library and is copied to `library` at the end
-    scratch = Library(tempfile.mkdtemp(prefix="hitab-replay-"))
+    # what it saves lands in a scratch library, copied to `library` at the end and removed
+    with tempfile.TemporaryDirectory(prefix="hitab-replay-") as tmp:
+        return _resimulate(log, index, Library(tmp), library, verify, world_url, token)
+
+
+def _resimulate(log: LogContents, index: Index, scratch, library, verify: bool,
+                world_url: str | None, token: str | None):
+    from hitab_cli.learn.jsonio import write_atomic
+    from hitab_cli.learn.library import LibraryEntry
+
+    h = log.header
+    memory = MemoryLog()
     used = next((e for e in log.events if e.get("type") == "library"), None)
     for name, data in (used or {}).get("entries", {}).items():
         scratch.save(LibraryEntry.from_data(data, f"{log.path} (library record)"))

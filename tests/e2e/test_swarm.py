@@ -5,6 +5,7 @@ user-provided samples each). The demo command rebuilds it all and pushes every b
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -16,15 +17,18 @@ ROOT = Path(__file__).resolve().parents[2]
 LOGS = sorted((ROOT / "demos" / "swarm" / "logs").glob("*.jsonl"))
 
 
-def hitab(*args, cwd=ROOT):
+def hitab(*args, cwd=ROOT, env=None):
     exe = shutil.which("hitab")
     cmd = [exe] if exe else [sys.executable, "-m", "hitab_cli"]
     return subprocess.run(cmd + list(args), cwd=cwd, capture_output=True, text=True,
-                          timeout=600)
+                          timeout=600, env=env)
 
 
-def test_the_demo_pushes_every_box_and_the_swarm_says_done():
-    r = hitab("demo", "swarm", "--squads", "12", "--seed", "101", "--json")
+def test_the_demo_pushes_every_box_and_the_swarm_says_done(tmp_path):
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    r = hitab("demo", "swarm", "--squads", "12", "--seed", "101", "--json",
+              env={**os.environ, "TMPDIR": str(temp)})
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["squads"] == 12 and out["robots"] == 36
@@ -35,12 +39,20 @@ def test_the_demo_pushes_every_box_and_the_swarm_says_done():
     assert {n: s["provided"] for n, s in out["samples"].items()} == {
         "SquadMain": 3, "PlatoonMain": 3, "SwarmMain": 3}
     assert all(p["box_distance"] >= 2.5 for p in out["per_squad"])
+    # the libraries it rebuilt in a scratch folder are gone (the parser's cache may stay)
+    assert list(temp.glob("hitab-*")) == []
 
 
 @pytest.mark.parametrize("log", LOGS, ids=lambda p: p.name)
 def test_every_swarm_log_re_simulates_exactly(log, tmp_path):
-    r = hitab("replay", str(log), "--verify", "--library", str(tmp_path / "lib"))
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    r = hitab("replay", str(log), "--verify", "--library", str(tmp_path / "lib"),
+              env={**os.environ, "TMPDIR": str(temp)})
     assert r.returncode == 0, r.stdout + r.stderr
+    assert sorted(p.name for p in (tmp_path / "lib").iterdir())
+    # the re-simulated session's scratch library is removed
+    assert list(temp.glob("hitab-*")) == []
 
 
 def test_run_measures_the_swarm_with_a_library_from_the_logs(tmp_path):
