@@ -267,9 +267,7 @@ def run(
         if view:
             _view_episode(setup, seeds[0], view_port)
         return
-    table = console.metrics_table(results, f"{spec.name}: {setup.world}")
-    table.columns[0].min_width = max(len(str(r.seed)) for r in results)  # --world-seed takes it
-    out.print(table)
+    out.print(console.metrics_table(results, f"{spec.name}: {setup.world}"))
     ok = sum(r.success for r in results)
     low, high = console.wilson(ok, len(results))
     out.print(f"success: {ok}/{len(results)} ({100 * ok / len(results):.0f}%, 95% interval "

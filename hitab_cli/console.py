@@ -97,7 +97,9 @@ def metrics_table(results, title: str):
             if k not in keys:
                 keys.append(k)
     table = Table(title=title)
-    table.add_column("seed", justify="right")
+    # seeds are never cut: `hitab run --world-seed` takes them back
+    table.add_column("seed", justify="right", no_wrap=True,
+                     min_width=max((len(str(r.seed)) for r in results), default=4))
     table.add_column("success")
     for k in keys:
         table.add_column(k.replace("_", " "), justify="right")

@@ -70,31 +70,27 @@ def run_swarm(library, squads: int, seed: int, sets: dict[str, str] | None = Non
               until_done: bool = True) -> SquadRun:
     """Run the swarm spec for one episode of `squads` squads, until SwarmMain says Done
     (`until_done`) or the episode ends; `on_tick(ticks, most ticks)` reports progress."""
-    from hitab_cli.session.episodes import labels, make_team_world, prepare
+    from hitab_cli.session.episodes import make_team_world, play, prepare
     from hitab_cli.spec.check import load_checked
 
     overrides = {**(sets or {}), "squads": str(squads)}
     setup = prepare(load_checked(project_path(SPEC)), overrides, library)
     team, world = make_team_world(setup, seed)
     team.start()
-    limit = int(world.params["episode.seconds"] / world.control_dt + 1e-9)
-    frames: list = []
-    if render:
-        frames.append(world.render(labels(team), 640))
+    frames: list | None = [] if render else None
     swarm = team.agents.get("swarm")
     done_at = None
-    start = time.perf_counter()
-    for t in range(limit):
-        team.tick()
-        world.tick()
+
+    def step(ticks: int, limit: int) -> bool:
+        nonlocal done_at
         if done_at is None and swarm is not None and swarm.flag("done"):
             done_at = round(world.time, 6)
-        if render and (t + 1) % frame_every == 0:
-            frames.append(world.render(labels(team), 640))
         if on_tick is not None:
-            on_tick(t + 1, limit)
-        if world.finished() or (until_done and done_at is not None):
-            break
+            on_tick(ticks, limit)
+        return until_done and done_at is not None
+
+    start = time.perf_counter()
+    play(team, world, frames, frame_every, 640, on_tick=step)
     wall = time.perf_counter() - start
     return SquadRun(squads, seed, len(team.robots()), len(team.agents), world.metrics(),
-                    world.squad_metrics(), wall, bool(world.success()), done_at, frames)
+                    world.squad_metrics(), wall, bool(world.success()), done_at, frames or [])

@@ -214,10 +214,7 @@ class Agent:
         self.parent: Agent | None = None
         self.current: Instance | None = None
         self.dummy: str | None = None  # the behavior a trainer makes it run, if a dummy
-
-    @property
-    def is_controller(self) -> bool:
-        return self.team.program.index.kinds[self.kind].is_controller
+        self.is_controller: bool = team.program.index.kinds[kind].is_controller
 
     def run(self, behavior: str, bindings: dict[str, str] | None = None) -> "Instance":
         """Make this agent run `behavior` from Start (resets it)."""

@@ -142,6 +142,16 @@ def run_episode(setup: Setup, seed: int, frames: list | None = None, frame_every
     """Run the team from Start until the world says the episode has finished."""
     team, world = make_team_world(setup, seed)
     team.start()
+    play(team, world, frames, frame_every, size, max_ticks)
+    return EpisodeResult(seed, bool(world.success()), world.metrics(), world.ticks)
+
+
+def play(team, world, frames: list | None = None, frame_every: int = 1, size: int = 480,
+         max_ticks: int | None = None,
+         on_tick: Callable[[int, int], bool | None] | None = None) -> None:
+    """Tick a started team and its world until the world says the episode has finished, or
+    `on_tick(ticks, most ticks)` returns True; with `frames`, draw it every `frame_every`
+    ticks and at both ends."""
     limit = max_ticks or int(world.params.get("episode.seconds", 60.0) / world.control_dt) + 1
     if frames is not None:
         frames.append(world.render(labels(team), size))
@@ -150,11 +160,10 @@ def run_episode(setup: Setup, seed: int, frames: list | None = None, frame_every
         world.tick()
         if frames is not None and (t + 1) % frame_every == 0:
             frames.append(world.render(labels(team), size))
-        if world.finished():
+        if world.finished() or (on_tick is not None and on_tick(t + 1, limit)):
             break
     if frames is not None:
         frames.append(world.render(labels(team), size))
-    return EpisodeResult(seed, bool(world.success()), world.metrics(), world.ticks)
 
 
 def run_episodes(setup: Setup, seeds: list[int],

@@ -204,3 +204,18 @@ def test_scheduler_without_dask_says_how_to_install_it():
     assert r.returncode == 1
     assert 'pip install "hitab[cluster]"' in r.stderr
     assert "Traceback" not in r.stdout + r.stderr
+
+
+def test_the_table_shows_every_seed_whole_on_a_narrow_terminal():
+    from rich.console import Console
+
+    from hitab_cli.console import metrics_table
+    from hitab_cli.session.episodes import EpisodeResult
+
+    seeds = episode_seeds(7, 2)
+    metrics = {f"metric_{i}": 0.5 for i in range(12)}
+    results = [EpisodeResult(s, True, metrics, 10) for s in seeds]
+    term = Console(width=60, record=True, color_system=None)
+    term.print(metrics_table(results, "narrow"))
+    text = term.export_text()
+    assert all(str(s) in text for s in seeds), text
