@@ -8,9 +8,10 @@ the best of several interleaved repeats (the machine may be shared):
   scan and `extract_lines_many` on all of them at once, on scans of the box-pushing world
   (a few seeds, every few ticks of the hand-coded team);
 - casting: `cast_many` vs `cast_geometry` per laser with every shape but its own robot's
-  (what the world does today), and vs `cast_geometry` per laser given only the shapes near
-  it, for 10, 100 and 333 Pioneers in a large field where each sees ~16 edges and 2
-  circles and hundreds of shapes are out of range.
+  (the reference path), and vs `cast_geometry` per laser given only the shapes near it, for
+  10, 100 and 333 Pioneers in a large field where each sees ~16 edges and 2 circles and
+  hundreds of shapes are out of range; and `cast_many` up to the cut radius the world's
+  batched scans are cast to first (2.1 m, see `BoxPushWorld._scan_all`).
 """
 
 from __future__ import annotations
@@ -94,10 +95,10 @@ def swarm_field(n: int, seed: int = 0, spacing: float = 20.0):
 
 def bench_casting(quick: bool) -> None:
     angles = laser.ray_angles(181)
-    max_range = 8.0
+    max_range, cut = 8.0, 2.1
     print("casting 181-ray scans (us per scan):")
     print(f"  {'lasers':>6} {'shapes':>6} {'cast_many':>10} {'per laser, all':>15} "
-          f"{'per laser, near':>16} {'vs all':>8} {'vs near':>8}")
+          f"{'per laser, near':>16} {'vs all':>8} {'vs near':>8} {'to 2.1 m':>9}")
     for n in (10, 100, 333):
         o, h, edges, circles, owners, eo, co = swarm_field(n)
         sample = range(min(n, 4 if quick else 10))     # per-laser casts of every shape are slow
@@ -120,12 +121,14 @@ def bench_casting(quick: bool) -> None:
                             for i in sample],
             "near": lambda: [laser.cast_geometry(o[i], h[i], angles, max_range, *near[i])
                              for i in range(n)],
+            "cut": lambda: laser.cast_many(o, h, angles, cut, edges, circles, owners, eo, co),
         }, 3 if quick else 5)
         t_many = best["many"] / n * 1e6
         t_all = best["all"] / len(sample) * 1e6
         t_near = best["near"] / n * 1e6
+        t_cut = best["cut"] / n * 1e6
         print(f"  {n:6d} {len(edges) + len(circles):6d} {t_many:10.1f} {t_all:15.1f} "
-              f"{t_near:16.1f} {t_all / t_many:7.0f}x {t_near / t_many:7.1f}x")
+              f"{t_near:16.1f} {t_all / t_many:7.0f}x {t_near / t_many:7.1f}x {t_cut:9.1f}")
 
 
 def main(argv: list[str]) -> int:

@@ -79,6 +79,9 @@ PARAMS: dict[str, ParamInfo] = {
                        1.0, 1000.0),
     "physics_rate": _p(100.0, float, "Hz", "Physics steps per second; must be a whole "
                        "multiple of control_rate.", 10.0, 10000.0),
+    "physics.iterations": _p(20, int, "", "Constraint solver iterations per physics step "
+                             "(floor friction and drive joints); fewer is faster and softer.",
+                             1, 100),
     "episode.seconds": _p(40.0, float, "s", "Time limit of an episode.", 0.1, 3600.0),
     "room.length": _p(7.0, float, "m", "Room extent along the push direction.", 5.0, 100.0),
     "room.width": _p(4.0, float, "m", "Room extent across the push direction.", 2.5, 100.0),

@@ -348,9 +348,29 @@ def cast_many(origins, headings, angles, max_range: float, edges, circles, owner
 
 def add_noise(ranges: np.ndarray, sigma: float, rng) -> np.ndarray:
     """Ranges with Gaussian noise of std `sigma` on every hit (misses stay inf)."""
-    noise = rng.standard_normal(len(ranges)) * sigma
-    noisy = ranges + noise
-    return np.where(np.isfinite(ranges), np.maximum(noisy, 0.0), np.inf)
+    return with_noise(ranges, rng.standard_normal(len(ranges)) * sigma)
+
+
+def with_noise(ranges: np.ndarray, noise: np.ndarray) -> np.ndarray:
+    """`ranges` plus `noise` (m, same shape) on every hit, at least 0; misses stay inf."""
+    return np.where(np.isfinite(ranges), np.maximum(ranges + noise, 0.0), np.inf)
+
+
+def cut_unsettled(ranges: np.ndarray, low: np.ndarray, line_range: float) -> np.ndarray:
+    """Which noisy scans (rows of `ranges`), cast only up to a cut radius, might give other
+    lines than their full casts; the others give the same lines, bit for bit.
+
+    Rays that hit nothing within the cut are inf in `ranges`, and `low` is each ray's least
+    noisy range were it hit beyond the cut (the cut plus its noise: rounding is monotonic).
+    `extract_lines_many` reads only a scan's points (within `line_range`) and the rays
+    strictly between its first and last point, so only such far rays can matter.
+    """
+    far = np.isinf(ranges)
+    point = ranges <= line_range
+    span = np.logical_or.accumulate(point, axis=1)
+    span &= np.logical_or.accumulate(point[:, ::-1], axis=1)[:, ::-1]
+    span |= low <= line_range
+    return (far & span).any(axis=1)
 
 
 _TRIG_CACHE: dict[tuple, np.ndarray] = {}
@@ -650,7 +670,9 @@ def extract_lines_many(angles, ranges, line_range: float,
     """`extract_lines` of many scans with the same bearings, row i of `ranges` being scan i.
 
     The per-point work runs on all the scans' points at once, so a scan costs less than
-    alone; the result for each scan is the same, bit for bit.
+    alone; the result for each scan is the same, bit for bit. A scan's result depends only on
+    its points within `line_range` and the rays strictly between its first and last point
+    (`cut_unsettled` relies on this).
     """
     angles = np.asarray(angles, dtype=float)
     ranges = np.asarray(ranges, dtype=float)

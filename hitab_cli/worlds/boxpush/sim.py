@@ -12,7 +12,9 @@ control body (a motor that cannot slide sideways).
 from __future__ import annotations
 
 import math
-from typing import Any
+from collections.abc import Iterator, Mapping
+from functools import partial
+from typing import Any, Callable
 
 import numpy as np
 import pymunk
@@ -46,6 +48,8 @@ FLOOR_JOINTS = 5                 # friction pivots spread along the box
 WALL_THICKNESS = 0.1
 FINISH_MARGIN = 0.3              # the box is "at the far wall" this close to it
 PUSH_START = 0.1                 # the push phase starts once the box has moved this far (m)
+CUT_MARGIN = 0.25                # batched scans are cast to laser.line_range + this (m) ...
+CUT_SIGMAS = 5.0                 # ... + this many laser.noise, then in full where it matters
 
 
 def _world_vertices(shape) -> list[tuple[float, float]]:
@@ -56,12 +60,46 @@ def _world_vertices(shape) -> list[tuple[float, float]]:
 
 def _box_angle_deg(body) -> float:
     """A box body's angle (deg), > 0 when its left end (-x) is ahead, in [-180, 180)."""
-    return (-math.degrees(body.angle) + 180.0) % 360.0 - 180.0
+    return _angle_deg(body.angle)
+
+
+def _angle_deg(angle: float) -> float:
+    """`_box_angle_deg` of a body at `angle` (rad)."""
+    return (-math.degrees(angle) + 180.0) % 360.0 - 180.0
+
+
+def _pose(body) -> tuple[float, float, float]:
+    """A body's position and angle, read from chipmunk directly where possible (the same
+    values, without pymunk's wrappers)."""
+    if _cp is None:
+        pos = body.position
+        return pos.x, pos.y, body.angle
+    handle = body._body
+    pos = _cp.cpBodyGetPosition(handle)
+    return pos.x, pos.y, _cp.cpBodyGetAngle(handle)
+
+
+def _poses(bodies) -> np.ndarray:
+    """(n, 3) array of the bodies' `_pose`s."""
+    return np.array([_pose(b) for b in bodies], dtype=float).reshape(-1, 3)
 
 
 def _travel(lane: dict[str, Any]) -> float:
     """How far a squad's box has moved along the push direction (m)."""
     return float(lane["box"].position.y) - lane["start"][1]
+
+
+def _same_items(args: dict[str, Any] | None, items: tuple) -> bool:
+    """Whether `args` (or None: no items) holds exactly the key-value objects `items`."""
+    if args is None:
+        return not items
+    for k, v in items:
+        if args.get(k, _MISSING) is not v:
+            return False
+    return len(args) == len(items)
+
+
+_MISSING = object()
 
 
 def _split_edges(edges, longest: float) -> list[tuple[float, float, float, float]]:
@@ -80,6 +118,30 @@ def _edges(vertices) -> list[tuple[float, float, float, float]]:
     return [(a[0], a[1], b[0], b[1]) for a, b in zip(vertices, vertices[1:] + vertices[:1])]
 
 
+class Scan(Mapping):
+    """A Pioneer's scan (see `BoxPushWorld.scan`): a read-only mapping whose "ranges", if
+    given as a function, are computed when first read."""
+
+    __slots__ = ("_items", "_later")
+
+    def __init__(self, items: dict[str, Any], later=None) -> None:
+        self._items, self._later = items, later
+
+    def __getitem__(self, key: str) -> Any:
+        if self._later is not None and key == "ranges":
+            self._items["ranges"], self._later = self._later(), None
+        return self._items[key]
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._items
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._items)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+
 class BoxPushWorld(World):
     """Two Flockbots push a long box; a Pioneer measures its angle by laser (paper section 5)."""
 
@@ -88,6 +150,9 @@ class BoxPushWorld(World):
     #: calls without pymunk's wrappers); False runs the plain per-robot reference path, which
     #: gives identical results (tests compare them).
     batched = True
+    #: An action goes on until the robot's next `act` or `idle` (so the runtime need not
+    #: resend an unchanged one).
+    sticky_actions = True
 
     def __init__(self, params: dict[str, Any], agents: list[AgentSlot]) -> None:
         super().__init__(params, agents)
@@ -191,7 +256,7 @@ class BoxPushWorld(World):
         space.threaded = False
         space.threads = 1
         space.solver_mode = pymunk.SolverMode.BASELINE
-        space.iterations = 20
+        space.iterations = int(p["physics.iterations"])
         space.gravity = (0.0, 0.0)
         space.damping = 1.0
         space.collision_slop = 0.001
@@ -235,7 +300,7 @@ class BoxPushWorld(World):
         first = self.lanes[0]
         self.box, self.box_shape = first["box"], first["shape"]
         self._box_start = first["start"]
-        self._scan_cache: dict[str, tuple[int, dict[str, Any]]] = {}
+        self._scan_cache: dict[str, tuple[int, Scan]] = {}
         self._geometry_cache: tuple[int, Any] | None = None
         self._noise_cache: tuple[int, np.ndarray] | None = None
         self._geometry_plan: dict[str, Any] | None = None
@@ -324,14 +389,20 @@ class BoxPushWorld(World):
             space.add(body, shape, control, pivot, gear)
             self.robots[slot.id] = {"slot": slot, "body": body, "shape": shape,
                                     "control": control, "speed": 0.0, "factor": factor,
-                                    "group": group, "action": "stop", "lane": lane,
-                                    "start": (pos, body.angle)}
+                                    "group": group, "action": "stop", "last_act": None,
+                                    "lane": lane, "odometry": (*pos, math.cos(body.angle),
+                                                               math.sin(body.angle))}
             lane["robots"].append(slot.id)
         return group
 
     # ----- sensors ------------------------------------------------------------------------
 
     def read(self, agent: str, sensor: str, args: tuple[str, ...] = ()) -> Any:
+        return self.reader(agent, sensor, args)()
+
+    def reader(self, agent: str, sensor: str, args: tuple[str, ...] = ()) -> Callable[[], Any]:
+        """`read(agent, sensor, args)` as a function of no arguments, checked once here (the
+        runtime keeps one per agent and sensor; it stays valid across resets)."""
         slot = self._agent(agent)
         sensors = CATALOG.kinds[slot.kind].sensors
         if sensor not in sensors:
@@ -340,17 +411,17 @@ class BoxPushWorld(World):
         if args:
             raise WorldError(f"sensor {sensor!r} takes no parameters, got {tuple(args)!r}")
         if sensor == "bump":
-            return "true" if self._bumped(agent) else "false"
+            return lambda: "true" if self._bumped(agent) else "false"
         if sensor == "odometry":
-            return self._odometry(agent)
-        scan = self.scan(agent)
-        return scan["distance"] if sensor == "laser.distance" else scan["box_angle"]
+            return lambda: self._odometry(agent)
+        key = "distance" if sensor == "laser.distance" else "box_angle"
+        return lambda: self.scan(agent)[key]
 
     def _odometry(self, agent: str) -> float:
         robot = self.robots[agent]
-        (x0, y0), h0 = robot["start"]
-        pos = robot["body"].position
-        return float((pos.x - x0) * math.cos(h0) + (pos.y - y0) * math.sin(h0))
+        x0, y0, c, s = robot["odometry"]
+        x, y, _ = _pose(robot["body"])
+        return float((x - x0) * c + (y - y0) * s)
 
     def _bumped(self, agent: str) -> bool:
         """Whether any point of the front bumper arc is within `flockbot.bump_reach` of a shape."""
@@ -435,7 +506,7 @@ class BoxPushWorld(World):
         def corners(bodies, local):
             if not bodies:
                 return np.zeros((0, 4))
-            pose = np.array([(b.position.x, b.position.y, b.angle) for b in bodies])
+            pose = _poses(bodies)
             c, s = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]
             x = pose[:, :1] + local[None, :, 0] * c - local[None, :, 1] * s
             y = pose[:, 1:2] + local[None, :, 0] * s + local[None, :, 1] * c
@@ -446,8 +517,8 @@ class BoxPushWorld(World):
         pio_edges = corners(g["pioneers"], g["pioneer_local"])
         n_v = len(g["pioneer_local"])
         fb = g["flockbots"]
-        circles = np.array([(b.position.x, b.position.y, FLOCKBOT_RADIUS) for b in fb],
-                           dtype=float).reshape(-1, 3)
+        circles = _poses(fb)
+        circles[:, 2] = FLOCKBOT_RADIUS
         return {"edges": np.concatenate((self._wall_edges, box_edges, pio_edges)),
                 "edge_owner": np.concatenate((np.zeros(len(self._wall_edges) + len(box_edges),
                                                        dtype=np.int64),
@@ -461,19 +532,18 @@ class BoxPushWorld(World):
                 g["circles"][g["circle_owner"] != exclude_group])
 
     def _laser_pose(self, agent: str) -> tuple[float, float, float]:
-        body = self.robots[agent]["body"]
-        h = body.angle
-        return (body.position.x + LASER_OFFSET * math.cos(h),
-                body.position.y + LASER_OFFSET * math.sin(h), h)
+        x, y, h = _pose(self.robots[agent]["body"])
+        return x + LASER_OFFSET * math.cos(h), y + LASER_OFFSET * math.sin(h), h
 
-    def scan(self, agent: str) -> dict[str, Any]:
+    def scan(self, agent: str) -> Scan:
         """This tick's laser scan of Pioneer `agent` and the features derived from it (cached).
 
         The range noise comes from a generator seeded by (seed, Pioneer, tick) with one squad,
         and from one generator per (seed, tick) with several (Pioneer i takes row i), so a scan
         does not depend on which earlier scans were read. With `batched` (the default) the
-        first scan asked for in a tick casts every Pioneer's laser in one vectorized pass;
-        otherwise each scan is cast alone against every shape (the reference path).
+        first scan asked for in a tick casts every Pioneer's laser in one vectorized pass, and
+        its "ranges" only when first read (see `_scan_all`); otherwise each scan is cast alone
+        against every shape (the reference path).
         """
         slot = self._agent(agent)
         if slot.kind != "Pioneer":
@@ -490,7 +560,7 @@ class BoxPushWorld(World):
         angles = self._ray_angles()
         edges, circles = self._geometry(robot["group"])
         true = laser.cast_geometry((ox, oy), h, angles, p["laser.range"], edges, circles)
-        ranges = self._noisy(agent, true)
+        ranges = laser.with_noise(true, self._noise([agent])[0])
         lines = laser._extract_lines_reference(angles, ranges, p["laser.line_range"],
                                                threshold=self._line_threshold())
         out = self._scan_result((ox, oy), h, angles, ranges, lines)
@@ -498,7 +568,14 @@ class BoxPushWorld(World):
         return out
 
     def _scan_all(self) -> None:
-        """Every Pioneer's scan of this tick, cast, noised and line-extracted in batches."""
+        """Every Pioneer's scan of this tick, cast, noised and line-extracted in batches.
+
+        Lines only use points within `laser.line_range`, so the lasers are cast up to a cut
+        radius a little beyond it; the scans that might differ (`laser.cut_unsettled`) and
+        those without a box line (the fallback distance looks up to `laser.range`) are cast
+        again in full. The others cast their full ranges, against this tick's geometry, only
+        when those are read.
+        """
         p = self.params
         ids = self._pioneers
         if not ids:
@@ -506,19 +583,50 @@ class BoxPushWorld(World):
         poses = [self._laser_pose(a) for a in ids]
         origins = np.array([(x, y) for x, y, _ in poses], dtype=float)
         headings = np.array([h for _, _, h in poses], dtype=float)
+        owners = np.array([self.robots[a]["group"] for a in ids], dtype=np.int64)
         angles = self._ray_angles()
         g = self._all_geometry()
-        owners = np.array([self.robots[a]["group"] for a in ids], dtype=np.int64)
-        true = laser.cast_many(origins, headings, angles, p["laser.range"], g["edges"],
-                               g["circles"], owners=owners, edge_owners=g["edge_owner"],
-                               circle_owners=g["circle_owner"])
-        ranges = np.stack([self._noisy(a, true[i]) for i, a in enumerate(ids)])
-        many = laser.extract_lines_many(angles, ranges, p["laser.line_range"],
+        noise = self._noise(ids)
+        full, line_range = p["laser.range"], p["laser.line_range"]
+        # Far enough past line_range that noise practically never brings a far ray within it.
+        cut = min(full, line_range + CUT_MARGIN + CUT_SIGMAS * p["laser.noise"])
+        ranges = laser.with_noise(self._cast(g, origins, headings, owners, angles, cut), noise)
+        exact = np.full(len(ids), cut >= full)
+
+        def cast_in_full(rows: np.ndarray) -> None:
+            if not len(rows):
+                return
+            ranges[rows] = laser.with_noise(
+                self._cast(g, origins[rows], headings[rows], owners[rows], angles, full),
+                noise[rows])
+            exact[rows] = True
+
+        if not exact.all():
+            cast_in_full(np.flatnonzero(laser.cut_unsettled(ranges, cut + noise, line_range)))
+        many = laser.extract_lines_many(angles, ranges, line_range,
                                         threshold=self._line_threshold())
+        cast_in_full(np.array([i for i, lines in enumerate(many)
+                               if not exact[i] and laser.box_line(lines) is None], dtype=int))
+        ticks, cache = self.ticks, self._scan_cache
         for i, a in enumerate(ids):
-            out = self._scan_result((poses[i][0], poses[i][1]), poses[i][2], angles,
-                                    ranges[i], many[i])
-            self._scan_cache[a] = (self.ticks, out)
+            origin, h = (poses[i][0], poses[i][1]), poses[i][2]
+            later = None if exact[i] else partial(
+                self._full_ranges, g, origin, h, owners[i], noise[i])
+            cache[a] = (ticks, self._scan_result(origin, h, angles, ranges[i], many[i], later))
+
+    def _cast(self, g: dict[str, np.ndarray], origins, headings, owners, angles,
+              max_range: float) -> np.ndarray:
+        """`laser.cast_many` of the lasers of collision groups `owners` in geometry `g`."""
+        return laser.cast_many(origins, headings, angles, max_range, g["edges"], g["circles"],
+                               owners=owners, edge_owners=g["edge_owner"],
+                               circle_owners=g["circle_owner"])
+
+    def _full_ranges(self, g: dict[str, np.ndarray], origin, h: float, owner: int,
+                     noise: np.ndarray) -> np.ndarray:
+        """One laser's noisy ranges cast in full in geometry `g` (for a `Scan`)."""
+        true = self._cast(g, [origin], [h], [owner], self._ray_angles(),
+                          self.params["laser.range"])
+        return laser.with_noise(true[0], noise)
 
     def _ray_angles(self) -> np.ndarray:
         if self._angles is None:
@@ -529,34 +637,47 @@ class BoxPushWorld(World):
     def _line_threshold(self) -> float:
         return max(0.03, 4.0 * self.params["laser.noise"])
 
-    def _noisy(self, agent: str, true: np.ndarray) -> np.ndarray:
-        """`true` ranges of `agent`'s laser with this tick's noise (see `scan`)."""
+    def _noise(self, agents: list[str]) -> np.ndarray:
+        """This tick's range noise (m) of the rays of Pioneers `agents`, a row each (see
+        `scan`)."""
         sigma = self.params["laser.noise"]
+        n = len(self._ray_angles())
         if self.squads == 1:
-            rng = np.random.default_rng([self._seed_key, self.robots[agent]["group"],
-                                         self.ticks])
-            return laser.add_noise(true, sigma, rng)
+            return np.array([np.random.default_rng(
+                [self._seed_key, self.robots[a]["group"], self.ticks]).standard_normal(n) * sigma
+                for a in agents]).reshape(len(agents), n)
         cached = self._noise_cache
         if cached is None or cached[0] != self.ticks:
             rng = np.random.default_rng([self._seed_key, 0, self.ticks])
             cached = self._noise_cache = (self.ticks, rng.standard_normal(
-                (len(self._pioneers), len(true))))
-        noisy = true + cached[1][self._pioneer_row[agent]] * sigma
-        return np.where(np.isfinite(true), np.maximum(noisy, 0.0), np.inf)
+                (len(self._pioneers), n)))
+        if agents is self._pioneers:
+            return cached[1] * sigma
+        return cached[1][[self._pioneer_row[a] for a in agents]] * sigma
 
-    def _scan_result(self, origin, h: float, angles, ranges, lines) -> dict[str, Any]:
+    def _scan_result(self, origin, h: float, angles, ranges, lines, later=None) -> Scan:
+        """The `Scan` of a laser's noisy ranges and lines. With `later`, `ranges` need only be
+        right where the lines read them (there is a box line) and `later()` gives them all."""
         line = laser.box_line(lines)
         if line is not None:
             distance, box_angle = line.distance, line.angle
         else:
             distance = laser.fallback_distance(angles, ranges, self.params["laser.range"])
             box_angle = 0.0
-        return {"origin": origin, "heading": h, "angles": angles, "ranges": ranges,
-                "line": line, "distance": float(distance), "box_angle": float(box_angle)}
+        return Scan({"origin": origin, "heading": h, "angles": angles,
+                     "ranges": ranges if later is None else None, "line": line,
+                     "distance": float(distance), "box_angle": float(box_angle)}, later)
 
     # ----- actions ------------------------------------------------------------------------
 
     def act(self, agent: str, action: str, args: dict[str, Any]) -> None:
+        robot = self.robots.get(agent) if self.space is not None else None
+        last = robot["last_act"] if robot is not None else None
+        # A behavior resends its action with the same args every tick: nothing to redo then.
+        if last is not None and last[1] is args and last[0] == action \
+                and _same_items(args, last[2]):
+            return
+        given = args
         slot = self._agent(agent)
         actions = CATALOG.kinds[slot.kind].actions
         if action not in actions:
@@ -582,6 +703,7 @@ class BoxPushWorld(World):
                 raise WorldError(f"drive speed must be finite, got {speed!r}")
             robot["speed"] = speed * robot["factor"]
         robot["action"] = action
+        robot["last_act"] = (action, given, tuple(args.items()))
 
     # ----- stepping -----------------------------------------------------------------------
 
@@ -599,7 +721,8 @@ class BoxPushWorld(World):
                 # A stopped robot's control body is set still once, not every substep.
                 r["control"].velocity = (0.0, 0.0)
             r["still"] = r["speed"] == 0.0 and self.batched
-        if _cp is not None and self.batched:
+        fast = _cp is not None and self.batched
+        if fast:
             # The same chipmunk calls as `body.angle` / `control.velocity = ...`, without
             # pymunk's per-attribute Python wrappers (this loop runs per robot per substep).
             get_angle, set_velocity = _cp.cpBodyGetAngle, _cp.cpBodySetVelocity
@@ -620,8 +743,10 @@ class BoxPushWorld(World):
         self.time = self.ticks * self._control_dt
         alpha = self.params["alpha"]
         for lane in self.lanes:
-            angle = abs(_box_angle_deg(lane["box"]))
-            lane["max_angle"] = max(lane["max_angle"], angle)
+            box = lane["box"]
+            angle = abs(_angle_deg(get_angle(box._body) if fast else box.angle))
+            if angle > lane["max_angle"]:
+                lane["max_angle"] = angle
             if not lane["pushing"] and _travel(lane) >= PUSH_START:
                 lane["pushing"] = True
             if lane["pushing"]:
