@@ -159,6 +159,22 @@ def machine() -> str:
             f"pymunk {pymunk.version}, scikit-learn {sklearn.__version__}")
 
 
+class one_core:
+    """Run the block on one CPU core where the system allows it (the check says one core)."""
+
+    def __enter__(self) -> str:
+        self.saved = None
+        if hasattr(os, "sched_setaffinity"):
+            self.saved = os.sched_getaffinity(0)
+            os.sched_setaffinity(0, {min(self.saved)})
+            return "pinned to one core"
+        return "not pinned (no sched_setaffinity here)"
+
+    def __exit__(self, *exc) -> None:
+        if self.saved is not None:
+            os.sched_setaffinity(0, self.saved)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small sizes, a smoke test")
@@ -193,12 +209,22 @@ def main(argv: list[str] | None = None) -> int:
 
     from hitab_cli.demos import swarm
 
-    for k in ([10, 30] if quick else [10, 100, 333]):
-        r = swarm.run_swarm(lib, k, 101)
-        ok = r.metrics["squads_succeeded"]
-        row(f"swarm K={k} ({r.robots} robots): simulated s per wall s", f"{r.speed:.2f}x",
-            f"{ok}/{k} boxes pushed 2.5 m within alpha; {r.sim_seconds:.1f} s simulated "
-            f"in {r.wall_seconds:.1f} s; target at K=333 >= 10x, >= 90%")
+    with one_core() as pinned:
+        t0 = time.perf_counter()
+        swarm.run_swarm(lib, 1, 101)  # the first scan compiles (or loads) the laser kernels
+        first = time.perf_counter() - t0
+        for k in ([10, 30] if quick else [10, 100, 333]):
+            runs = sorted((swarm.run_swarm(lib, k, 101) for _ in range(1 if k < 333 else 3)),
+                          key=lambda r: r.speed)
+            r = runs[len(runs) // 2]
+            ok = r.metrics["squads_succeeded"]
+            of = f", median of {len(runs)}" if len(runs) > 1 else ""
+            row(f"swarm K={k} ({r.robots} robots): simulated s per wall s", f"{r.speed:.2f}x",
+                f"{ok}/{k} boxes pushed 2.5 m within alpha, largest angle "
+                f"{r.metrics['max_abs_angle_deg']:.1f} deg; {r.sim_seconds:.1f} s simulated in "
+                f"{r.wall_seconds:.2f} s{of}; {pinned}; target at K=333 >= 10x, >= 90%")
+    row("swarm K=1, first episode of the process", f"{first:.2f} s",
+        "includes compiling or loading the laser kernels")
 
     for n, repeat in ([(8, 2)] if quick else [(40, 7), (400, 2)]):
         one, two, same = workers_figures(n, repeat)

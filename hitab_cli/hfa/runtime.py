@@ -20,17 +20,25 @@ from hitab_cli.hfa.conditions import Predicate, compile_condition
 from hitab_cli.spec import model as m
 from hitab_cli.spec.check import canonical_state, resolve_target, state_table
 from hitab_cli.spec.index import BUILTIN_FEATURE_INFO, FeatureInfo, Index
-from hitab_cli.spec.units import from_si, to_si
+from hitab_cli.spec.units import UNITS, to_si
 
 
 class RuntimeError_(HitabError):
     """The runtime was asked for something the spec does not have."""
 
 
+OWN = object()  # marks a feature read from the automaton instance itself (see `_feature_plan`)
+
+
 class Env(Protocol):
     """What the runtime needs from a world: sensor readings and action execution."""
 
     def read(self, agent: str, sensor: str, args: tuple = ()) -> Any: ...
+
+    # Optional: `reader(agent, sensor, args)` returns a function of no arguments that reads
+    # the sensor as `read` would, checked once; it must stay valid when the world is reset.
+    # Optional: `sticky_actions = True` says an action goes on until the robot's next `act` or
+    # `idle` (or a reset), so the runtime does not resend an unchanged one every tick.
 
     def act(self, agent: str, action: str, args: dict[str, Any]) -> None: ...
 
@@ -240,7 +248,9 @@ class Agent:
 
     def feature(self, name: str, bindings: dict[str, str] | None = None) -> Any:
         """The current value of feature `name` of this agent (in its declared unit)."""
-        return self.team.getter(self.kind, name)(self, bindings)
+        team = self.team
+        get = team._getters.get((self.kind, name)) or team.getter(self.kind, name)
+        return get(self, bindings)
 
 
 class Instance:
@@ -346,29 +356,26 @@ class HFAInstance(Instance):
         if plan is None:
             plan = self._plan = self._feature_plan()
         agent = self.agent
-        out = []
-        for name, getter, bound in plan:
-            if getter is None:
-                if name == "counter":
-                    out.append(float(self.counter))
-                else:
-                    child = self.children.get(self.state)
-                    out.append("true" if getattr(child, name, False) else "false")
-            else:
-                out.append(getter(agent, bound))
-        return tuple(out)
+        if len(plan) == 1:  # the usual case, without building a list
+            get, bound = plan[0]
+            return (get(agent, bound) if bound is not OWN else get(self),)
+        return tuple([get(agent, bound) if bound is not OWN else get(self)
+                      for get, bound in plan])
 
-    def _feature_plan(self) -> list[tuple[str, Any, dict[str, str] | None]]:
-        """Per feature: its name, the team's getter (None for the automaton's own done,
-        failed and counter) and its bindings resolved against this instance's parameters."""
-        plan = []
+    def _feature_plan(self) -> list[tuple[Callable[..., Any], Any]]:
+        """Per feature, how to read it: the team's getter with the feature's bindings resolved
+        against this instance's parameters, or (with OWN) a function of the instance for the
+        automaton's own counter, done and failed (the latter two of the current state's child)."""
+        plan: list[tuple[Callable[..., Any], Any]] = []
         for f in self.adef.features:
-            if f.name in ("done", "failed", "counter"):
-                plan.append((f.name, None, None))
+            if f.name == "counter":
+                plan.append((lambda inst: float(inst.counter), OWN))
+            elif f.name in ("done", "failed"):
+                plan.append((lambda inst, flag=f.name: "true" if getattr(
+                    inst.children.get(inst.state), flag, False) else "false", OWN))
             else:
-                bound = {k: self.resolve(v) for k, v in f.bindings.items()}
-                plan.append((f.name, self.agent.team.getter(self.agent.kind, f.name),
-                             bound or None))
+                bound = {k: self.resolve(v) for k, v in f.bindings.items()} or None
+                plan.append((self.agent.team.getter(self.agent.kind, f.name), bound))
         return plan
 
     def decide(self, values: tuple) -> str:
@@ -418,15 +425,28 @@ class HFAInstance(Instance):
 
     def tick(self) -> None:
         """One Moore step: transition (unless the demonstrator drives it), then pulse."""
-        values = self.features()
-        self.last_features = values
+        values = self.last_features = self.features()
         if not self.forced:
-            nxt = self.decide(values)
-            if nxt != self.state:
+            state = self.state
+            tf = self.adef.learned.get(state)
+            if tf is not None and not self.agent.team.reference:  # `decide`, inlined
+                nxt = tf.decide(values)
+                if nxt not in self.adef.states:
+                    nxt = state
+            else:
+                nxt = self.decide(values)
+            if nxt != state:
                 self.enter(nxt)
         self.pulse()
 
     def pulse(self) -> None:
+        child = self.children.get(self.state)
+        if child is not None:  # the common case: the state's behavior is already running
+            if isinstance(child, HFAInstance):
+                child.tick()
+            else:
+                child.pulse()
+            return
         sdef = self.adef.states[self.state]
         if sdef.behavior == "IncrementCounter":
             self.counter += 1
@@ -478,6 +498,17 @@ class Team:
         #: Decide with the reference tree walk instead of generated code (tests compare them).
         self.reference = False
 
+    @property
+    def env(self) -> Env:
+        return self._env
+
+    @env.setter
+    def env(self, env: Env) -> None:
+        # getters hold the env's readers: a new env (before `start`) gets new ones
+        self._env = env
+        self._sticky = bool(getattr(env, "sticky_actions", False))
+        self._getters = {}
+
     def roots_of_tree(self) -> list[Agent]:
         """Members with no controller above them."""
         return [a for a in self.agents.values() if a.parent is None]
@@ -498,6 +529,7 @@ class Team:
     def start(self) -> None:
         """Every member with `runs` starts its behavior from Start."""
         index = self.program.index
+        self.actions.clear()
         for agent in self.agents.values():
             agent.current = None
         for mem in self.members.values():
@@ -535,8 +567,13 @@ class Team:
             self.tick_agent(agent)
 
     def act(self, agent: Agent, action: str, args: dict[str, Any]) -> None:
-        self.actions[agent.name] = (action, args)
-        self.env.act(agent.name, action, args)
+        name = agent.name
+        if self._sticky:
+            last = self.actions.get(name)
+            if last is not None and last[1] is args and last[0] == action:
+                return  # the world is still carrying it out
+        self.actions[name] = (action, args)
+        self.env.act(name, action, args)
 
     def idle(self, agent: Agent) -> None:
         """Start idles: a robot stops (the world's idle), a controller idles its subordinates."""
@@ -560,7 +597,8 @@ class Team:
 
     def _compile_getter(self, kind: str, name: str) -> Callable[[Agent, Any], Any]:
         if name in ("done", "failed"):
-            return lambda agent, bindings: "true" if agent.flag(name) else "false"
+            return lambda agent, bindings: "true" if getattr(agent.current, name, False) \
+                else "false"
         if name == "counter":
             return lambda agent, bindings: float(getattr(agent.current, "counter", 0))
         index = self.program.index
@@ -589,6 +627,24 @@ class Team:
         fixed = tuple(v for _, v in template) if not any(b for b, _ in template) else None
         categorical = decl.type.kind == "categorical"
         unit = decl.type.unit
+        scale = UNITS[unit][1] if unit in UNITS else None
+
+        def value(raw: Any) -> Any:
+            if categorical:
+                return str(raw).lower() if isinstance(raw, bool) else str(raw)
+            return float(raw) / scale if scale is not None else float(raw)
+
+        reader_of = getattr(self.env, "reader", None)
+        if fixed is not None and reader_of is not None:
+            readers: dict[str, Callable[[], Any]] = {}
+
+            def read_checked(agent: Agent, bindings: dict[str, str] | None) -> Any:
+                r = readers.get(agent.name)
+                if r is None:
+                    r = readers[agent.name] = reader_of(agent.name, sensor, fixed)
+                return value(r())
+
+            return read_checked
 
         def read(agent: Agent, bindings: dict[str, str] | None) -> Any:
             if fixed is not None:
@@ -596,10 +652,7 @@ class Team:
             else:
                 b = bindings or {}
                 args = tuple(b.get(v, v) if ident else v for ident, v in template)
-            raw = self.env.read(agent.name, sensor, args)
-            if categorical:
-                return str(raw).lower() if isinstance(raw, bool) else str(raw)
-            return float(from_si(float(raw), unit))
+            return value(self.env.read(agent.name, sensor, args))
 
         return read
 
@@ -611,7 +664,17 @@ class Team:
                 .top_behavior()
         if isinstance(src, m.PassedUp):
             slot, feature = src.slot, src.feature
-            return lambda agent, bindings: agent.subs[slot].feature(feature)
+            slot_decl = self.program.index.kinds[kind].slots.get(slot)
+            if slot_decl is None or slot_decl.many:
+                return lambda agent, bindings: agent.subs[slot].feature(feature)
+            sub_getter = []  # the subordinate kind's getter, made on first use
+
+            def passed_up(agent: Agent, bindings: Any) -> Any:
+                if not sub_getter:
+                    sub_getter.append(self.getter(slot_decl.kind, feature))
+                return sub_getter[0](agent.subs[slot], None)
+
+            return passed_up
         index = self.program.index
         op = src.op
         if op in ("mean", "min", "max"):
@@ -635,8 +698,14 @@ class Team:
                     lambda r: r.name)
             return p
 
+        per_agent: dict[str, list[tuple[Any, Any]]] = {}
+
         def aggregate(agent: Agent, bindings: Any) -> Any:
-            results = [pred_for(s.kind)(s.feature) for s in agent.subs.values()]
+            plan = per_agent.get(agent.name)
+            if plan is None:
+                plan = per_agent[agent.name] = [(pred_for(s.kind), s.feature)
+                                                for s in agent.subs.values()]
+            results = [pred(get) for pred, get in plan]
             if op == "all":
                 return "true" if all(results) else "false"
             if op == "any":

@@ -49,3 +49,18 @@ def team_from(tmp_path: Path, text: str, name: str = "t.hitab"):
     env = FakeEnv()
     team = Team(Program(index), env)
     return team, env
+
+
+class CheckedEnv(FakeEnv):
+    """A FakeEnv that also offers checked readers and says its actions are sticky."""
+
+    sticky_actions = True
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.readers_made: list[tuple[str, str, tuple]] = []
+
+    def reader(self, agent, sensor, args=()):
+        self.read(agent, sensor, args)  # an unknown sensor fails here, once
+        self.readers_made.append((agent, sensor, tuple(args)))
+        return lambda: self.read(agent, sensor, args)

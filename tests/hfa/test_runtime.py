@@ -306,3 +306,58 @@ def test_learned_transitions_take_precedence_over_rules(tmp_path):
     team.tick()
     assert team.agents["r"].current.state == "Turn"
     assert isinstance(team.agents["r"].current, HFAInstance)
+
+
+STICKY = ROBOT + """
+automaton A for Bot {
+  features Dist
+  states Walk, Turn
+  from Start -> Walk
+  from Walk { when Dist < 50 cm -> Turn }
+  from Turn { when Dist > 1 m -> Walk }
+}
+team { robot r: Bot runs A }
+"""
+
+
+def test_checked_readers_are_made_once_per_agent_and_sensor(tmp_path):
+    from hitab_cli.hfa.runtime import Team
+    from tests.hfa.fakes import CheckedEnv
+
+    plain_team, _ = team_from(tmp_path, STICKY)
+    env = CheckedEnv()
+    team = Team(plain_team.program, env)
+    env.set("r", "dist", 2.0)
+    team.start()
+    for value in (2.0, 0.4, 0.4, 5.0):
+        env.set("r", "dist", value)
+        team.tick()
+    assert env.readers_made == [("r", "dist", ())]
+    assert team.agents["r"].current.state == "Walk"
+    assert team.agents["r"].feature("Dist") == 5.0
+
+
+def test_sticky_actions_are_sent_when_they_change_and_after_a_start(tmp_path):
+    from hitab_cli.hfa.runtime import Team
+    from tests.hfa.fakes import CheckedEnv
+
+    plain_team, _ = team_from(tmp_path, STICKY)
+    env = CheckedEnv()
+    team = Team(plain_team.program, env)
+    env.set("r", "dist", 2.0)
+    team.start()
+    for value in (2.0, 2.0, 2.0, 0.4, 0.4, 5.0, 5.0):
+        env.set("r", "dist", value)
+        team.tick()
+    # walk once, turn once, walk again: an unchanged action is not resent
+    assert [a for _, a, _ in env.acts] == ["walk", "turn", "walk"]
+    assert team.actions["r"][0] == "walk"
+    team.start()
+    team.tick()
+    assert [a for _, a, _ in env.acts] == ["walk", "turn", "walk", "walk"]
+    # a world without sticky actions gets every tick's action
+    plain_team.env.set("r", "dist", 2.0)
+    plain_team.start()
+    for _ in range(3):
+        plain_team.tick()
+    assert [a for _, a, _ in plain_team.env.acts] == ["walk"] * 3
