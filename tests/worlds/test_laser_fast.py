@@ -710,9 +710,11 @@ def test_a_tick_casts_in_full_only_the_scans_without_a_box_line(monkeypatch):
     fast, _ = swarm_pair(6)
     for _ in range(40):
         push_tick(fast)
+    from hitab_cli.worlds.boxpush import kernels
+
     casts = []
-    cast = laser.cast_many
-    monkeypatch.setattr(laser, "cast_many",
+    cast = kernels.cast_many
+    monkeypatch.setattr(kernels, "cast_many",
                         lambda o, h, a, r, *rest, **kw: casts.append((len(o), r))
                         or cast(o, h, a, r, *rest, **kw))
     p = fast.params

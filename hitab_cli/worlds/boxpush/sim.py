@@ -25,12 +25,21 @@ from hitab_cli.worlds.boxpush import laser
 from hitab_cli.worlds.boxpush.catalog import CATALOG
 from hitab_cli.worlds.catalog import suggest
 
+
 try:  # pymunk's cffi library: the fast path of BoxPushWorld.tick (see there)
     from pymunk._chipmunk import lib as _cp
 
     pymunk.Body()._body  # noqa: B018 - the handle attribute the fast path relies on
 except (ImportError, AttributeError):  # pragma: no cover - another pymunk layout
     _cp = None
+
+
+def _kernels():
+    """The compiled laser kernels, imported on the first scan (importing numba takes a while)."""
+    from hitab_cli.worlds.boxpush import kernels
+
+    return kernels
+
 
 G = 9.81
 FLOCKBOT_RADIUS = 0.089          # 7-inch robot
@@ -561,8 +570,8 @@ class BoxPushWorld(World):
         edges, circles = self._geometry(robot["group"])
         true = laser.cast_geometry((ox, oy), h, angles, p["laser.range"], edges, circles)
         ranges = laser.with_noise(true, self._noise([agent])[0])
-        lines = laser._extract_lines_reference(angles, ranges, p["laser.line_range"],
-                                               threshold=self._line_threshold())
+        lines = _kernels().extract_many_py(angles, ranges[None, :], p["laser.line_range"],
+                                           threshold=self._line_threshold(), limit=1)[0]
         out = self._scan_result((ox, oy), h, angles, ranges, lines)
         self._scan_cache[agent] = (self.ticks, out)
         return out
@@ -603,8 +612,8 @@ class BoxPushWorld(World):
 
         if not exact.all():
             cast_in_full(np.flatnonzero(laser.cut_unsettled(ranges, cut + noise, line_range)))
-        many = laser.extract_lines_many(angles, ranges, line_range,
-                                        threshold=self._line_threshold())
+        many = _kernels().extract_many(angles, ranges, line_range,
+                                       threshold=self._line_threshold(), limit=1)
         cast_in_full(np.array([i for i, lines in enumerate(many)
                                if not exact[i] and laser.box_line(lines) is None], dtype=int))
         ticks, cache = self.ticks, self._scan_cache
@@ -616,10 +625,11 @@ class BoxPushWorld(World):
 
     def _cast(self, g: dict[str, np.ndarray], origins, headings, owners, angles,
               max_range: float) -> np.ndarray:
-        """`laser.cast_many` of the lasers of collision groups `owners` in geometry `g`."""
-        return laser.cast_many(origins, headings, angles, max_range, g["edges"], g["circles"],
-                               owners=owners, edge_owners=g["edge_owner"],
-                               circle_owners=g["circle_owner"])
+        """`laser.cast_many` of the lasers of collision groups `owners` in geometry `g` (its
+        compiled twin, bit for bit the same)."""
+        return _kernels().cast_many(origins, headings, angles, max_range, g["edges"],
+                                    g["circles"], owners=owners, edge_owners=g["edge_owner"],
+                                    circle_owners=g["circle_owner"])
 
     def _full_ranges(self, g: dict[str, np.ndarray], origin, h: float, owner: int,
                      noise: np.ndarray) -> np.ndarray:
