@@ -1,6 +1,7 @@
-"""The compiled laser kernels against the numpy laser: casting bit for bit as
-`laser.cast_many` (and `laser.cast_geometry` per laser), line extraction bit for bit between the
-compiled kernel and its plain-Python twin, and to rounding as `laser.extract_lines`."""
+"""The compiled laser kernels against the readable numpy laser: casting bit for bit as
+`laser.cast_geometry` per laser (on the shapes of other owners), line extraction bit for bit
+between the compiled kernel and its plain-Python twin, and to rounding as
+`laser.extract_lines`."""
 
 from __future__ import annotations
 
@@ -84,24 +85,22 @@ def reference_rows(origins, headings, angles, max_range, edges, circles, owners=
 
 
 def assert_casts(origins, headings, angles, max_range, edges, circles, owners=None,
-                 edge_owners=None, circle_owners=None, reaches=(), python=False,
-                 per_laser=True) -> np.ndarray:
-    """kernels.cast_many as laser.cast_many (and cast_geometry per laser), bit for bit, at
-    full range and at each cut radius in `reaches`; returns the full-range ranges."""
+                 edge_owners=None, circle_owners=None, reaches=(), python=False) -> np.ndarray:
+    """kernels.cast_many as laser.cast_geometry per laser, bit for bit, at full range and at
+    each cut radius in `reaches` (as cast_geometry to that range); returns the full-range
+    ranges."""
     args = (origins, headings, angles, max_range, edges, circles, owners, edge_owners,
             circle_owners)
-    want = laser.cast_many(*args)
+    want = reference_rows(*args)
     got = kernels.cast_many(*args)
     assert_same_bits(got, want, "full range")
-    if per_laser:
-        assert_same_bits(got, reference_rows(*args), "per laser")
     if python:
         assert_same_bits(kernels.cast_many_py(*args), want, "plain Python")
     for reach in reaches:
         cut = kernels.cast_many(*args, reach=reach)
         limit = min(reach, max_range)
-        assert_same_bits(cut, laser.cast_many(origins, headings, angles, limit, edges, circles,
-                                              owners, edge_owners, circle_owners),
+        assert_same_bits(cut, reference_rows(origins, headings, angles, limit, edges, circles,
+                                             owners, edge_owners, circle_owners),
                          f"reach {reach}")
         near = want <= limit
         assert np.array_equal(cut[near], want[near]) and np.isinf(cut[~near]).all()
@@ -193,7 +192,7 @@ def test_world_casts_bit_for_bit(world_frames):
 def test_world_casts_in_plain_python(world_frames):
     o, h, own, g, _, p = world_frames[-1]
     assert_casts(o, h, RAYS, p["laser.range"], g["edges"], g["circles"], own, g["edge_owner"],
-                 g["circle_owner"], reaches=(2.3,), python=True, per_laser=False)
+                 g["circle_owner"], reaches=(2.3,), python=True)
 
 
 def test_world_casts_with_sloppy_owners_and_all_robots_as_lasers(world_frames):
@@ -211,7 +210,7 @@ def test_world_casts_at_max_range_8_and_beyond(world_frames):
     o, h, own, g, _, _ = world_frames[3]
     for max_range in (3.0, 20.0, np.inf):
         assert_casts(o, h, RAYS, max_range, g["edges"], g["circles"], own, g["edge_owner"],
-                     g["circle_owner"], reaches=(2.3, 50.0), per_laser=False)
+                     g["circle_owner"], reaches=(2.3, 50.0))
 
 
 def test_lasers_on_cell_borders_and_shapes_on_the_cull_radius():
@@ -223,7 +222,7 @@ def test_lasers_on_cell_borders_and_shapes_on_the_cull_radius():
     extent = np.concatenate((np.hypot(edges[:, 2] - edges[:, 0], edges[:, 3] - edges[:, 1])
                              / 2, np.abs(circles[:, 2])))
     for limit in (8.0, 2.3):
-        radius = laser._cull_radius(extent, limit)
+        radius = kernels._cull_radius(extent, limit)
         _, _, x0, y0, cell, nx, ny, search, _ = kernels._PY["_grid"](
             centres[:, 0].copy(), centres[:, 1].copy(), radius)
         origins = []
@@ -239,8 +238,7 @@ def test_lasers_on_cell_borders_and_shapes_on_the_cull_radius():
                 origins.append((centres[k, 0], centres[k, 1] + d))
         origins = np.array(origins)
         heads = rng.uniform(-math.pi, math.pi, len(origins))
-        ref = assert_casts(origins, heads, RAYS, limit, edges, circles, reaches=(1.0,),
-                           per_laser=False)
+        ref = assert_casts(origins, heads, RAYS, limit, edges, circles, reaches=(1.0,))
         assert np.isfinite(ref).any()
 
 
@@ -346,7 +344,11 @@ def swarm_field(rng, n, spacing):
 def test_swarm_fields_cast_bit_for_bit(n, spacing):
     rng = np.random.default_rng(n)
     o, h, edges, circles, owners, eo, co = swarm_field(rng, n, spacing)
-    assert_casts(o, h, RAYS, 8.0, edges, circles, owners, eo, co, reaches=(2.3, 0.5))
+    o = np.vstack((o, [[1e4, 1e4], [-500.0, 3.0]]))     # lasers with nothing in range
+    h = np.append(h, [0.3, -2.0])
+    owners = np.append(owners, [-1, 3])
+    ref = assert_casts(o, h, RAYS, 8.0, edges, circles, owners, eo, co, reaches=(2.3, 0.5))
+    assert np.isfinite(ref[:n]).mean() > 0.2 and np.isinf(ref[n:]).all()
 
 
 @settings(max_examples=120, deadline=None)
@@ -412,13 +414,18 @@ def assert_twins(angles, ranges, line_range, threshold) -> list[list[laser.Line]
     return lines
 
 
+def reference_lines(angles, rows, line_range, threshold) -> list[list[laser.Line]]:
+    """`laser.extract_lines` of each scan (row of `rows`)."""
+    return [laser.extract_lines(angles, ranges, line_range, threshold) for ranges in rows]
+
+
 def world_scans(frames):
     """The frames' Pioneer scans, noisy, with their line threshold."""
     out = []
     for o, h, own, g, noise, p in frames:
-        ranges = laser.with_noise(laser.cast_many(o, h, RAYS, p["laser.range"], g["edges"],
-                                                  g["circles"], own, g["edge_owner"],
-                                                  g["circle_owner"]), noise)
+        ranges = laser.with_noise(kernels.cast_many(o, h, RAYS, p["laser.range"], g["edges"],
+                                                    g["circles"], own, g["edge_owner"],
+                                                    g["circle_owner"]), noise)
         out.append((ranges, p["laser.line_range"], max(0.03, 4.0 * p["laser.noise"])))
     return out
 
@@ -429,7 +436,7 @@ def test_world_scans_extract_as_numpy(world_frames):
     for ranges, line_range, threshold in scans:
         for cut in (line_range, 8.0):
             got = kernels.extract_many(RAYS, ranges, cut, threshold)
-            assert_near(got, laser.extract_lines_many(RAYS, ranges, cut, threshold))
+            assert_near(got, reference_lines(RAYS, ranges, cut, threshold))
             found += sum(laser.box_line(x) is not None for x in got)
     assert found > 0.5 * sum(len(r) for r, _, _ in scans)
 
@@ -440,15 +447,35 @@ def test_world_scans_extract_alike_compiled_and_in_plain_python(world_frames):
         assert_twins(RAYS, ranges, line_range, threshold)
 
 
+def test_many_scans_extract_as_each_alone(world_frames):
+    # Empty and nearly empty scans, points at the sensor (a cluster whose ends coincide) and
+    # the same scan twice in a row among world scans: nothing joins across scans.
+    scans = world_scans(world_frames[::5])
+    ranges = np.vstack([r for r, _, _ in scans])
+    _, line_range, threshold = scans[0]
+    inf = np.full(181, np.inf)
+    few = inf.copy()
+    few[:4] = 1.0
+    zeros = np.where(np.arange(181) < 60, 0.0, inf)
+    rows = np.vstack((inf, zeros, ranges[:3], few, ranges[3], ranges[3], inf, zeros,
+                      ranges[4:], few, zeros))
+    for cut in (line_range, 8.0):
+        many = assert_twins(RAYS, rows, cut, threshold)
+        assert [bits(x) for x in many] == [
+            bits(kernels.extract_many(RAYS, row[None], cut, threshold)[0]) for row in rows]
+        assert_near(many, reference_lines(RAYS, rows, cut, threshold))
+        assert many[0] == [] and many[1] == [] and sum(map(bool, many)) > len(ranges) / 2
+
+
 def test_swarm_scans_extract_as_numpy():
     # Crowded lanes: boxes, Flockbots and other Pioneers close to the lasers.
     rng = np.random.default_rng(12)
     o, h, edges, circles, owners, eo, co = swarm_field(rng, 60, 3.0)
-    ranges = laser.add_noise(laser.cast_many(o, h, RAYS, 8.0, edges, circles, owners, eo, co)
+    ranges = laser.add_noise(kernels.cast_many(o, h, RAYS, 8.0, edges, circles, owners, eo, co)
                              .ravel(), 0.01, rng).reshape(len(o), -1)
     for line_range in (1.8, 3.0, 8.0):
         got = assert_twins(RAYS, ranges, line_range, 0.04)
-        assert_near(got, laser.extract_lines_many(RAYS, ranges, line_range, 0.04))
+        assert_near(got, reference_lines(RAYS, ranges, line_range, 0.04))
 
 
 def test_extracted_arrays_and_lines():
@@ -528,7 +555,7 @@ def test_occluded_merges_extract_as_numpy():
     merged = 0
     for threshold in (0.02, 0.04, 0.06):
         got = assert_twins(RAYS, ranges, 1.8, threshold)
-        assert_near(got, laser.extract_lines_many(RAYS, ranges, 1.8, threshold))
+        assert_near(got, reference_lines(RAYS, ranges, 1.8, threshold))
         merged += sum(bool(x) and x[0].length > 1.2 for x in got)
     assert merged > 90
 
@@ -549,7 +576,7 @@ def test_degenerate_scans():
                      np.linspace(0.5, 2.0, 181), np.where(np.arange(181) % 2, 1.0, 1.5)])
     for line_range in (1.8, 8.0, np.inf):
         got = assert_twins(RAYS, rows, line_range, 0.04)
-        assert_near(got, laser.extract_lines_many(RAYS, rows, line_range, 0.04))
+        assert_near(got, reference_lines(RAYS, rows, line_range, 0.04))
         assert got[0] == [] and got[1] == [] and got[4] == []
     for n in (1, 2, 3, 5, 6):
         angles = laser.ray_angles(n)
@@ -690,7 +717,7 @@ def test_shapes_just_within_range_all_round():
     extent = np.concatenate((np.hypot(edges[:, 2] - edges[:, 0], edges[:, 3] - edges[:, 1])
                              / 2, circles[:, 2]))
     _, _, x0, y0, cell, _, _, _, _ = kernels._grid(centres[:, 0].copy(), centres[:, 1].copy(),
-                                                    laser._cull_radius(extent, 8.0))
+                                                    kernels._cull_radius(extent, 8.0))
     # Move the lasers onto cell corners, then a last bit off them.
     on = np.column_stack((x0 + np.round((lasers[:, 0] - x0) / cell) * cell,
                           y0 + np.round((lasers[:, 1] - y0) / cell) * cell))
@@ -700,7 +727,7 @@ def test_shapes_just_within_range_all_round():
     circles = circles + np.column_stack((np.repeat(shift, 48, axis=0), np.zeros(len(circles))))
     angles = laser.ray_angles(721)
     for heads in (np.zeros(len(origins)), rng.uniform(-4, 4, len(origins))):
-        ref = assert_casts(origins, heads, angles, 8.0, edges, circles, per_laser=False)
+        ref = assert_casts(origins, heads, angles, 8.0, edges, circles)
         assert (np.isfinite(ref).sum(axis=1) > 40).all()
 
 

@@ -1,24 +1,25 @@
 """Compiled laser kernels: casting many lasers, and split-and-merge on many scans.
 
-`cast_many` returns, bit for bit, what `laser.cast_many` returns: per (ray, shape) it does the
-same IEEE operations in the same order as `laser.cast_geometry`, and the minimum over shapes
-does not depend on their order (but for the sign of a zero range, handled as `laser.cast_many`
-does). Shapes are bucketed by centre into a uniform grid, so a laser only visits the cells
-within its cull radius, and small shapes are only cast against the rays near their bearings.
+`cast_many` returns, bit for bit, what `laser.cast_geometry` returns for each laser given the
+shapes it sees: per (ray, shape) it does the same IEEE operations in the same order, and the
+minimum over shapes does not depend on their order (but for the sign of a zero range: those
+lasers are cast again with `laser.cast_geometry`). Shapes are bucketed by centre into a
+uniform grid, so a laser only visits the cells within its cull radius, and small shapes are
+only cast against the rays near their bearings.
 
-`extract_many` runs the algorithm of `laser._extract_lines_reference` on every scan in one
-call, except that each sum (the centroids, the scatter sums that numpy sends through BLAS) is a
-plain loop in index order, and the fit's direction and the end-to-end distances come from
-sqrt alone (no hypot, no cos/sin), so given the bearings' np.cos and np.sin the results are
-the same on every machine (the line angles use libm's atan2, as `laser` does). They agree
-with `laser.extract_lines` to rounding (about 1e-15); a split or merge decision that falls on a
+`extract_many` runs the algorithm of `laser.extract_lines` on every scan in one call, except
+that each sum (the centroids, the scatter sums that numpy sends through BLAS) is a plain loop
+in index order, and the fit's direction and the end-to-end distances come from sqrt alone
+(no hypot, no cos/sin), so given the bearings' np.cos and np.sin the results are the same on
+every machine (the line angles use libm's atan2, as `laser` does). They agree with
+`laser.extract_lines` to rounding (about 1e-15); a split or merge decision that falls on a
 tie within that rounding can go the other way.
 
 The kernels are compiled with numba when it can be imported (`compiled`), else they run as
 plain Python with the same results. `cast_many_py` and `extract_many_py` always run the plain
 Python twins of the kernels (copies of the plain functions that call each other, where a
-kernel's `.py_func` would call the compiled helpers). Importing this module imports numba; `warm_up()` compiles (or
-loads from the on-disk cache) every kernel.
+kernel's `.py_func` would call the compiled helpers). Importing this module imports numba;
+`warm_up()` compiles (or loads from the on-disk cache) every kernel.
 """
 
 from __future__ import annotations
@@ -171,7 +172,7 @@ def _cast_pairs(origins, headings, angles, windows, edges, circles, centre_x, ce
     squared; the grid cells `cell_start`/`cell_items` hold every shape with a finite one,
     `big` the others, always cast; a window is only claimed for a shape small and clear of
     the laser, so never for those), each with its window of rays [first, stop); and the
-    bearings heading + angle (world, as laser.cast_many adds them) of the rays any window
+    bearings heading + angle (world, as laser.cast_geometry adds them) of the rays any window
     covers, `slot[laser, ray]` being the position of its bearing in them (-1: none)."""
     n, n_rays = origins.shape[0], angles.shape[0]
     n_edges = edges.shape[0]
@@ -304,6 +305,26 @@ def _cast_rays(origins, edges, circles, pairs, slot, cos_t, sin_t, limit):
     return best
 
 
+#: Shapes whose half-extent (m) is at least this are never culled (the cull margin below
+#: only bounds the rounding of `laser.cast_geometry` for shapes smaller than this).
+CULL_MAX_REACH = 20.0
+
+
+def _cull_radius(reach: np.ndarray, max_range: float) -> np.ndarray:
+    """Centre distance beyond which a shape of half-extent `reach` cannot be hit in range.
+
+    Besides `max_range + reach`, it allows for the rounding of `laser.cast_geometry` on rays
+    nearly parallel to an edge (which grows with the edge's length and distance); inf where
+    no such bound is claimed (huge shapes, non-finite values), i.e. the shape is never culled.
+    """
+    slack = 2e-2 * reach
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        radius = (max_range + reach + slack * max_range + 1e-6 * max_range + 1e-9) \
+            / (1.0 - 1e-6 - slack) * (1.0 + 1e-9)
+    ok = (reach < CULL_MAX_REACH) & np.isfinite(radius) & (radius >= 0.0)
+    return np.where(ok, radius, np.inf)
+
+
 def _ids(values, n: int) -> np.ndarray:
     return np.full(n, -1, dtype=np.int64) if values is None \
         else np.ascontiguousarray(np.asarray(values, dtype=np.int64).reshape(n))
@@ -371,11 +392,11 @@ def _cast(kernels, origins, headings, angles, max_range, edges, circles, owners,
         return np.full((n_lasers, n_rays), np.inf)
     limit = max_range if reach is None or not reach < max_range else reach
     limit = float(limit)
-    # The cull test of laser.cast_many, on the same centres and radii.
+    # Shapes whose centre is beyond their cull radius of a laser are left out for it.
     centres = np.concatenate(((edges[:, :2] + edges[:, 2:]) / 2, circles[:, :2]))
     extent = np.concatenate((np.hypot(edges[:, 2] - edges[:, 0], edges[:, 3] - edges[:, 1]) / 2,
                              np.abs(circles[:, 2])))
-    radius = laser._cull_radius(extent, limit)
+    radius = _cull_radius(extent, limit)
     cx, cy = np.ascontiguousarray(centres[:, 0]), np.ascontiguousarray(centres[:, 1])
     start, items, gx0, gy0, cell, nx, ny, search, big = kernels[2](cx, cy, radius)
     windows = n_rays > 1 and bool(np.all(np.isfinite(angles))) \
@@ -383,10 +404,11 @@ def _cast(kernels, origins, headings, angles, max_range, edges, circles, owners,
     pairs, slot, t = kernels[0](origins, headings, angles, windows, edges, circles, cx, cy,
                                 extent, radius * radius, start, items, gx0, gy0, cell, nx,
                                 ny, search, big, own, shape_owner)
-    # The ray directions of laser.cast_many (np.cos, np.sin of heading + bearing), only for
-    # the rays some window covers.
+    # The ray directions of laser.cast_geometry (np.cos, np.sin of heading + bearing), only
+    # for the rays some window covers.
     best = kernels[1](origins, edges, circles, pairs, slot, np.cos(t), np.sin(t), limit)
-    # A zero range's sign depends on the order of the minimum: cast as laser.cast_many does.
+    # A zero range's sign depends on the order of the minimum (two shapes through the
+    # laser): those lasers are cast again the reference way.
     for i in np.flatnonzero((best == 0.0).any(axis=1)):
         if own[i] >= 0:
             ke, kc = shape_owner[:n_edges] != own[i], shape_owner[n_edges:] != own[i]
@@ -399,14 +421,15 @@ def _cast(kernels, origins, headings, angles, max_range, edges, circles, owners,
 
 def cast_many(origins, headings, angles, max_range: float, edges, circles, owners=None,
               edge_owners=None, circle_owners=None, reach: float | None = None) -> np.ndarray:
-    """`laser.cast_many(origins, headings, angles, max_range, edges, circles, owners,
-    edge_owners, circle_owners)`, bit for bit: an (n_lasers, n_rays) array of ranges, inf
-    where nothing is hit within `max_range`; laser i ignores the shapes whose owner id equals
-    its `owners[i]` (ids >= 0; -1, the default, owns nothing).
+    """The scans of many lasers at once: an (n_lasers, n_rays) array of ranges, inf where
+    nothing is hit within `max_range`, row i bit for bit `laser.cast_geometry(origins[i],
+    headings[i], angles, max_range, ...)` on the edges and circles laser i sees: all but
+    those whose owner id (`edge_owners`, `circle_owners`) equals its `owners[i]` (ids >= 0;
+    -1, the default, owns nothing and excludes nothing).
 
     With `reach` (a cut radius) below `max_range`, only hits within `reach` are looked for:
-    the result is `laser.cast_many` with `max_range=reach`, so every ray that hits something
-    within `reach` has its full-range value, and the others are inf.
+    the result is the same with `max_range=reach`, so every ray that hits something within
+    `reach` has its full-range value, and the others are inf.
     """
     return _cast((_cast_pairs, _cast_rays, _grid), origins, headings, angles, max_range,
                  edges, circles, owners, edge_owners, circle_owners, reach)
@@ -706,10 +729,21 @@ def extract_arrays(angles, ranges, line_range: float, threshold: float = 0.04
     return _extract(_extract_kernel, angles, ranges, line_range, threshold)
 
 
+def _new_line(start, end, angle, distance, length, points) -> laser.Line:
+    """`laser.Line(...)`, without the frozen dataclass's six `object.__setattr__` calls."""
+    line = _object_new(laser.Line)
+    line.__dict__.update(start=start, end=end, angle=angle, distance=distance, length=length,
+                         points=points)
+    return line
+
+
+_object_new = object.__new__
+
+
 def _as_lines(rows: np.ndarray, offsets: np.ndarray, limit: int | None = None
               ) -> list[list[laser.Line]]:
     """Per scan, its rows as `laser.Line`s (the first `limit` of them, if given)."""
-    new = getattr(laser, "_new_line", laser.Line)
+    new = _new_line
     bounds = offsets.tolist()
     if limit is not None:
         count = np.minimum(np.diff(offsets), max(int(limit), 0))
@@ -724,9 +758,9 @@ def _as_lines(rows: np.ndarray, offsets: np.ndarray, limit: int | None = None
 
 def extract_many(angles, ranges, line_range: float, threshold: float = 0.04,
                  limit: int | None = None) -> list[list[laser.Line]]:
-    """Like `laser.extract_lines_many`: per scan (row of `ranges`), its `laser.Line`s,
-    longest first (see `extract_arrays`); with `limit`, only the first `limit` of them
-    (`limit=1` is all `laser.box_line` reads, and saves building the others)."""
+    """`laser.extract_lines` of every scan (row of `ranges`), to rounding: per scan, its
+    `laser.Line`s, longest first (see `extract_arrays`); with `limit`, only the first `limit`
+    of them (`limit=1` is all `laser.box_line` reads, and saves building the others)."""
     return _as_lines(*extract_arrays(angles, ranges, line_range, threshold), limit)
 
 

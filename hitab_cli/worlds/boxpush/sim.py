@@ -33,6 +33,14 @@ try:  # pymunk's cffi library: the fast path of BoxPushWorld.tick (see there)
 except (ImportError, AttributeError):  # pragma: no cover - another pymunk layout
     _cp = None
 
+try:  # pymunk's batch reads: every body's position and angle in one call
+    from pymunk import batch as _batch
+
+    _BODY_FIELDS = (_batch.BodyFields.BODY_ID | _batch.BodyFields.ANGLE
+                    | _batch.BodyFields.POSITION)
+except (ImportError, AttributeError):  # pragma: no cover - an older pymunk
+    _batch = None
+
 
 def _kernels():
     """The compiled laser kernels, imported on the first scan (importing numba takes a while)."""
@@ -314,6 +322,11 @@ class BoxPushWorld(World):
         self._noise_cache: tuple[int, np.ndarray] | None = None
         self._geometry_plan: dict[str, Any] | None = None
         self._angles: np.ndarray | None = None
+        self._bodies: np.ndarray | None = None
+        self._body_ids: np.ndarray | None = None
+        self._body_row: dict[Any, int] = {}
+        self._row_cache: dict[str, np.ndarray] = {}
+        self._odometry_now: dict[str, float] | None = None
         self._pioneers = [rid for rid, r in self.robots.items() if r["slot"].kind == "Pioneer"]
         self._pioneer_row = {rid: i for i, rid in enumerate(self._pioneers)}
 
@@ -427,6 +440,19 @@ class BoxPushWorld(World):
         return lambda: self.scan(agent)[key]
 
     def _odometry(self, agent: str) -> float:
+        now = self._odometry_now
+        if now is None and self._read_bodies() is not None:
+            # every robot's at once, with the same operations as below, element by element
+            names = list(self.robots)
+            start = self._row_cache.get("odometry")
+            if start is None:
+                start = self._row_cache["odometry"] = np.array(
+                    [self.robots[n]["odometry"] for n in names]).T
+            xy = self._poses_of("robots", [self.robots[n]["body"] for n in names])
+            now = self._odometry_now = dict(zip(names, (
+                (xy[:, 0] - start[0]) * start[2] + (xy[:, 1] - start[1]) * start[3]).tolist()))
+        if now is not None:
+            return now[agent]
         robot = self.robots[agent]
         x0, y0, c, s = robot["odometry"]
         x, y, _ = _pose(robot["body"])
@@ -463,6 +489,44 @@ class BoxPushWorld(World):
                 return True
         return False
 
+    def _read_bodies(self) -> np.ndarray | None:
+        """Every body's (x, y, angle) now, one row each (`_body_row[body]`), read from chipmunk
+        in one call and kept until the next physics step. None with one squad or without
+        pymunk's batch reads: callers then read the bodies one by one (the same values)."""
+        if self._bodies is not None or _batch is None or self.squads == 1 or not self.batched:
+            return self._bodies
+        buf = self._body_buffer = getattr(self, "_body_buffer", None) or _batch.Buffer()
+        buf.clear()
+        _batch.get_space_bodies(self.space, _BODY_FIELDS, buf)
+        ids = np.frombuffer(buf.int_buf(), dtype=np.int64)
+        if self._body_ids is None or not np.array_equal(ids, self._body_ids):
+            row = {int(i): k for k, i in enumerate(ids)}
+            self._body_row = {b: row[b.id] for b in self.space.bodies}
+            self._body_ids = ids.copy()
+            self._row_cache = {}
+            self._geometry_plan = None  # it holds rows
+        angle_xy = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 3)
+        self._bodies = angle_xy[:, [1, 2, 0]]
+        return self._bodies
+
+    def _stepped(self) -> None:
+        """Forget what was read of the bodies: the physics has stepped."""
+        self._bodies = None
+        self._odometry_now = None
+
+    def _rows_of(self, key: str, bodies) -> np.ndarray:
+        """The rows of `bodies` in `_read_bodies`, kept under `key` while the order holds."""
+        rows = self._row_cache.get(key)
+        if rows is None:
+            rows = self._row_cache[key] = np.array([self._body_row[b] for b in bodies],
+                                                   dtype=np.int64)
+        return rows
+
+    def _poses_of(self, key: str, bodies) -> np.ndarray:
+        """`_poses(bodies)`, from this step's batch read where there is one."""
+        read = self._read_bodies()
+        return _poses(bodies) if read is None else read[self._rows_of(key, bodies)]
+
     def _all_geometry(self) -> dict[str, np.ndarray]:
         """This tick's laser-visible shapes: edges (walls, boxes, Pioneers) and circles
         (Flockbots), each with its owner's collision group (0: walls and boxes); cached per
@@ -498,6 +562,7 @@ class BoxPushWorld(World):
                 "circle_owner": np.array(c_owner, dtype=np.int64)}
 
     def _geometry_many(self) -> dict[str, np.ndarray]:
+        self._read_bodies()  # first: a new body order drops the plan
         g = self._geometry_plan
         if g is None:
             pio = [r for r in self.robots.values() if r["slot"].kind == "Pioneer"]
@@ -512,21 +577,21 @@ class BoxPushWorld(World):
                 "flockbots": [r["body"] for r in fb],
                 "flockbot_group": np.array([r["group"] for r in fb], dtype=np.int64)}
 
-        def corners(bodies, local):
+        def corners(key, local):
+            bodies = g[key]
             if not bodies:
                 return np.zeros((0, 4))
-            pose = _poses(bodies)
+            pose = self._poses_of(key, bodies)
             c, s = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]
             x = pose[:, :1] + local[None, :, 0] * c - local[None, :, 1] * s
             y = pose[:, 1:2] + local[None, :, 0] * s + local[None, :, 1] * c
             x1, y1 = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
             return np.stack((x, y, x1, y1), axis=-1).reshape(-1, 4)
 
-        box_edges = corners(g["boxes"], g["box_local"])
-        pio_edges = corners(g["pioneers"], g["pioneer_local"])
+        box_edges = corners("boxes", g["box_local"])
+        pio_edges = corners("pioneers", g["pioneer_local"])
         n_v = len(g["pioneer_local"])
-        fb = g["flockbots"]
-        circles = _poses(fb)
+        circles = self._poses_of("flockbots", g["flockbots"])
         circles[:, 2] = FLOCKBOT_RADIUS
         return {"edges": np.concatenate((self._wall_edges, box_edges, pio_edges)),
                 "edge_owner": np.concatenate((np.zeros(len(self._wall_edges) + len(box_edges),
@@ -543,6 +608,16 @@ class BoxPushWorld(World):
     def _laser_pose(self, agent: str) -> tuple[float, float, float]:
         x, y, h = _pose(self.robots[agent]["body"])
         return x + LASER_OFFSET * math.cos(h), y + LASER_OFFSET * math.sin(h), h
+
+    def _laser_poses(self) -> list[tuple[float, float, float]]:
+        """`_laser_pose` of every Pioneer, in `_pioneers` order."""
+        read = self._read_bodies()
+        if read is None:
+            return [self._laser_pose(a) for a in self._pioneers]
+        cos, sin = math.cos, math.sin
+        bodies = [self.robots[a]["body"] for a in self._pioneers]
+        return [(x + LASER_OFFSET * cos(h), y + LASER_OFFSET * sin(h), h)
+                for x, y, h in read[self._rows_of("lasers", bodies)].tolist()]
 
     def scan(self, agent: str) -> Scan:
         """This tick's laser scan of Pioneer `agent` and the features derived from it (cached).
@@ -589,7 +664,7 @@ class BoxPushWorld(World):
         ids = self._pioneers
         if not ids:
             return
-        poses = [self._laser_pose(a) for a in ids]
+        poses = self._laser_poses()
         origins = np.array([(x, y) for x, y, _ in poses], dtype=float)
         headings = np.array([h for _, _, h in poses], dtype=float)
         owners = np.array([self.robots[a]["group"] for a in ids], dtype=np.int64)
@@ -625,8 +700,8 @@ class BoxPushWorld(World):
 
     def _cast(self, g: dict[str, np.ndarray], origins, headings, owners, angles,
               max_range: float) -> np.ndarray:
-        """`laser.cast_many` of the lasers of collision groups `owners` in geometry `g` (its
-        compiled twin, bit for bit the same)."""
+        """The lasers of collision groups `owners` cast in geometry `g` (`kernels.cast_many`:
+        bit for bit `laser.cast_geometry` of each laser against the others' shapes)."""
         return _kernels().cast_many(origins, headings, angles, max_range, g["edges"],
                                     g["circles"], owners=owners, edge_owners=g["edge_owner"],
                                     circle_owners=g["circle_owner"])
@@ -739,22 +814,38 @@ class BoxPushWorld(World):
             handles = [(body._body, control._body, s) for body, control, s in moving]
             cos, sin = math.cos, math.sin
             for _ in range(self._substeps):
-                for b, c, s in handles:
-                    h = get_angle(b)
-                    set_velocity(c, (s * cos(h), s * sin(h)))
+                read = self._read_bodies()
+                if read is not None:
+                    row = self._body_row
+                    angles = read[[row[body] for body, _, _ in moving], 2].tolist()
+                    for h, (_, c, s) in zip(angles, handles):
+                        set_velocity(c, (s * cos(h), s * sin(h)))
+                else:
+                    for b, c, s in handles:
+                        h = get_angle(b)
+                        set_velocity(c, (s * cos(h), s * sin(h)))
                 step(dt)
+                self._stepped()
         else:
             for _ in range(self._substeps):
                 for body, control, s in moving:
                     h = body.angle
                     control.velocity = (s * math.cos(h), s * math.sin(h))
                 step(dt)
+                self._stepped()
         self.ticks += 1
         self.time = self.ticks * self._control_dt
         alpha = self.params["alpha"]
-        for lane in self.lanes:
+        read = self._read_bodies() if fast else None
+        if read is not None:
+            box_angles = read[self._rows_of("boxes", [lane["box"] for lane in self.lanes]),
+                              2].tolist()
+        for k, lane in enumerate(self.lanes):
             box = lane["box"]
-            angle = abs(_angle_deg(get_angle(box._body) if fast else box.angle))
+            if read is not None:
+                angle = abs(_angle_deg(box_angles[k]))
+            else:
+                angle = abs(_angle_deg(get_angle(box._body) if fast else box.angle))
             if angle > lane["max_angle"]:
                 lane["max_angle"] = angle
             if not lane["pushing"] and _travel(lane) >= PUSH_START:
