@@ -69,7 +69,7 @@ def library():
 def tick_rates(lib, members: int, physics: bool, ticks: int) -> tuple[int, float]:
     """(team members, seconds per tick) of the swarm team."""
     from hitab_cli.hfa.runtime import Team
-    from hitab_cli.session.episodes import make_team_world, prepare
+    from hitab_cli.session.episodes import frozen_heap, make_team_world, prepare
     from hitab_cli.spec.check import load_checked
 
     k = squads_for(members)
@@ -85,13 +85,14 @@ def tick_rates(lib, members: int, physics: bool, ticks: int) -> tuple[int, float
         if physics:
             world.tick()
     best = float("inf")
-    for _ in range(3):   # the best of three rounds, as timeit does
-        t0 = time.perf_counter()
-        for _ in range(ticks):
-            team.tick()
-            if physics:
-                world.tick()
-        best = min(best, (time.perf_counter() - t0) / ticks)
+    with frozen_heap():  # as an episode runs (`hitab_cli.session.episodes.play`)
+        for _ in range(3):   # the best of three rounds, as timeit does
+            t0 = time.perf_counter()
+            for _ in range(ticks):
+                team.tick()
+                if physics:
+                    world.tick()
+            best = min(best, (time.perf_counter() - t0) / ticks)
     return len(team.agents), best
 
 
@@ -131,6 +132,17 @@ def workers_figures(n: int, repeat: int) -> tuple[float, float, bool]:
             results[w] = [r.to_data() for r in res]
     return (statistics.median(times[1]), statistics.median(times[2]),
             results[1] == results[2])
+
+
+def kernel_load_seconds() -> float:
+    """Seconds a new process takes to import the compiled laser kernels and load them all."""
+    import subprocess
+
+    code = ("import time; t = time.perf_counter(); from hitab_cli.worlds.boxpush import kernels; "
+            "kernels.warm_up(); print(time.perf_counter() - t)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=ROOT)
+    return float(out.stdout.strip().splitlines()[-1])
 
 
 def check_figures(runs: int) -> tuple[float, float]:
@@ -191,6 +203,13 @@ def main(argv: list[str] | None = None) -> int:
     row("compiled tree decide, one agent-tick", f"{decide * 1e6:.2f} us",
         f"{predict / decide:.0f}x sklearn predict ({predict * 1e6:.0f} us); target >= 100x")
 
+    # Workers first: `hitab run` forks a fresh process, not one that has run the swarm
+    for n, repeat in ([(8, 2)] if quick else [(40, 7), (400, 2)]):
+        one, two, same = workers_figures(n, repeat)
+        row(f"hitab run, {n} penalty episodes: 1 vs 2 workers", f"{one / two:.2f}x",
+            f"median {one:.2f} s vs {two:.2f} s of {repeat} runs, starting the workers each "
+            f"time; identical results: {'yes' if same else 'NO'}; target >= 1.6x at 40")
+
     lib = library()
     sizes = [10, 100, 300] if quick else [10, 100, 1000, 3000]
     per_member = {}
@@ -210,9 +229,6 @@ def main(argv: list[str] | None = None) -> int:
     from hitab_cli.demos import swarm
 
     with one_core() as pinned:
-        t0 = time.perf_counter()
-        swarm.run_swarm(lib, 1, 101)  # the first scan compiles (or loads) the laser kernels
-        first = time.perf_counter() - t0
         for k in ([10, 30] if quick else [10, 100, 333]):
             runs = sorted((swarm.run_swarm(lib, k, 101) for _ in range(1 if k < 333 else 3)),
                           key=lambda r: r.speed)
@@ -223,14 +239,9 @@ def main(argv: list[str] | None = None) -> int:
                 f"{ok}/{k} boxes pushed 2.5 m within alpha, largest angle "
                 f"{r.metrics['max_abs_angle_deg']:.1f} deg; {r.sim_seconds:.1f} s simulated in "
                 f"{r.wall_seconds:.2f} s{of}; {pinned}; target at K=333 >= 10x, >= 90%")
-    row("swarm K=1, first episode of the process", f"{first:.2f} s",
-        "includes compiling or loading the laser kernels")
-
-    for n, repeat in ([(8, 2)] if quick else [(40, 7), (400, 2)]):
-        one, two, same = workers_figures(n, repeat)
-        row(f"hitab run, {n} penalty episodes: 1 vs 2 workers", f"{one / two:.2f}x",
-            f"median {one:.2f} s vs {two:.2f} s of {repeat} runs, starting the workers each "
-            f"time; identical results: {'yes' if same else 'NO'}; target >= 1.6x at 40")
+    load = kernel_load_seconds()
+    row("laser kernels: import and load in a new process", f"{load:.2f} s",
+        "from the on-disk cache; the first run after installing compiles them (about 10 s)")
 
     check, typer = check_figures(3 if quick else 10)
     row("hitab check specs/ start-up vs python -c 'import typer'", f"{check / typer:.2f}x",

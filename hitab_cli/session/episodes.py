@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import gc
+from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 from hitab_cli.errors import HitabError, WorldError
 from hitab_cli.hfa.runtime import Agent, HFAInstance, JointInstance, Program, Team
@@ -155,15 +157,29 @@ def play(team, world, frames: list | None = None, frame_every: int = 1, size: in
     limit = max_ticks or int(world.params.get("episode.seconds", 60.0) / world.control_dt) + 1
     if frames is not None:
         frames.append(world.render(labels(team), size))
-    for t in range(limit):
-        team.tick()
-        world.tick()
-        if frames is not None and (t + 1) % frame_every == 0:
-            frames.append(world.render(labels(team), size))
-        if world.finished() or (on_tick is not None and on_tick(t + 1, limit)):
-            break
+    with frozen_heap():
+        for t in range(limit):
+            team.tick()
+            world.tick()
+            if frames is not None and (t + 1) % frame_every == 0:
+                frames.append(world.render(labels(team), size))
+            if world.finished() or (on_tick is not None and on_tick(t + 1, limit)):
+                break
     if frames is not None:
         frames.append(world.render(labels(team), size))
+
+
+@contextmanager
+def frozen_heap() -> Iterator[None]:
+    """Leave the objects alive now (the team, the world, the library) out of the cyclic
+    garbage collector's passes while the block runs: with a thousand team members each full
+    pass over them costs milliseconds. Those that fall into unreachable cycles meanwhile are
+    collected after the block."""
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 def run_episodes(setup: Setup, seeds: list[int],
