@@ -134,6 +134,19 @@ def workers_figures(n: int, repeat: int) -> tuple[float, float, bool]:
             results[1] == results[2])
 
 
+def fresh(figures, *args):
+    """`figures(*args)` run in a new interpreter, as `hitab run` starts one (a process that has
+    run the swarm forks slower)."""
+    import json
+    import subprocess
+
+    code = (f"import json, sys; sys.path.insert(0, {str(ROOT / 'benchmarks')!r}); "
+            f"import bench_scale; print(json.dumps(bench_scale.{figures.__name__}(*{args!r})))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=ROOT)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
 def kernel_load_seconds() -> float:
     """Seconds a new process takes to import the compiled laser kernels and load them all."""
     import subprocess
@@ -203,13 +216,6 @@ def main(argv: list[str] | None = None) -> int:
     row("compiled tree decide, one agent-tick", f"{decide * 1e6:.2f} us",
         f"{predict / decide:.0f}x sklearn predict ({predict * 1e6:.0f} us); target >= 100x")
 
-    # Workers first: `hitab run` forks a fresh process, not one that has run the swarm
-    for n, repeat in ([(8, 2)] if quick else [(40, 7), (400, 2)]):
-        one, two, same = workers_figures(n, repeat)
-        row(f"hitab run, {n} penalty episodes: 1 vs 2 workers", f"{one / two:.2f}x",
-            f"median {one:.2f} s vs {two:.2f} s of {repeat} runs, starting the workers each "
-            f"time; identical results: {'yes' if same else 'NO'}; target >= 1.6x at 40")
-
     lib = library()
     sizes = [10, 100, 300] if quick else [10, 100, 1000, 3000]
     per_member = {}
@@ -242,6 +248,12 @@ def main(argv: list[str] | None = None) -> int:
     load = kernel_load_seconds()
     row("laser kernels: import and load in a new process", f"{load:.2f} s",
         "from the on-disk cache; the first run after installing compiles them (about 10 s)")
+
+    for n, repeat in ([(8, 2)] if quick else [(40, 7), (400, 2)]):
+        one, two, same = fresh(workers_figures, n, repeat)
+        row(f"hitab run, {n} penalty episodes: 1 vs 2 workers", f"{one / two:.2f}x",
+            f"median {one:.2f} s vs {two:.2f} s of {repeat} runs, starting the workers each "
+            f"time; identical results: {'yes' if same else 'NO'}; target >= 1.6x at 40")
 
     check, typer = check_figures(3 if quick else 10)
     row("hitab check specs/ start-up vs python -c 'import typer'", f"{check / typer:.2f}x",
