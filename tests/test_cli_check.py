@@ -209,7 +209,7 @@ import hitab_cli.cli as cli
 from typer.testing import CliRunner
 result = CliRunner().invoke(cli.app, ["check", "--strict", "specs"])
 assert result.exit_code == 0, result.output
-heavy = sorted(m for m in ("numpy", "sklearn", "pymunk") if m in sys.modules)
+heavy = sorted(m for m in ("numpy", "sklearn", "pymunk", "numba") if m in sys.modules)
 print("heavy:", heavy)
 sys.exit(1 if heavy else 0)
 """
