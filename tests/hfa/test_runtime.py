@@ -320,7 +320,9 @@ team { robot r: Bot runs A }
 """
 
 
-def test_checked_readers_are_made_once_per_agent_and_sensor(tmp_path):
+def checked_team(tmp_path):
+    """The STICKY team on a CheckedEnv (readers, sticky actions), started; and the same team on
+    a plain FakeEnv, not started."""
     from hitab_cli.hfa.runtime import Team
     from tests.hfa.fakes import CheckedEnv
 
@@ -329,6 +331,11 @@ def test_checked_readers_are_made_once_per_agent_and_sensor(tmp_path):
     team = Team(plain_team.program, env)
     env.set("r", "dist", 2.0)
     team.start()
+    return team, env, plain_team
+
+
+def test_checked_readers_are_made_once_per_agent_and_sensor(tmp_path):
+    team, env, _ = checked_team(tmp_path)
     for value in (2.0, 0.4, 0.4, 5.0):
         env.set("r", "dist", value)
         team.tick()
@@ -338,14 +345,7 @@ def test_checked_readers_are_made_once_per_agent_and_sensor(tmp_path):
 
 
 def test_sticky_actions_are_sent_when_they_change_and_after_a_start(tmp_path):
-    from hitab_cli.hfa.runtime import Team
-    from tests.hfa.fakes import CheckedEnv
-
-    plain_team, _ = team_from(tmp_path, STICKY)
-    env = CheckedEnv()
-    team = Team(plain_team.program, env)
-    env.set("r", "dist", 2.0)
-    team.start()
+    team, env, plain_team = checked_team(tmp_path)
     for value in (2.0, 2.0, 2.0, 0.4, 0.4, 5.0, 5.0):
         env.set("r", "dist", value)
         team.tick()

@@ -19,15 +19,12 @@ from hypothesis import strategies as st
 
 from hitab_cli.worlds import AgentSlot, make_world
 from hitab_cli.worlds.boxpush import kernels, laser
+from tests.worlds.scenes import box_edges, random_scene, same_bits
 
 RAYS = laser.ray_angles(181)
 
 
 # ----- helpers ----------------------------------------------------------------------------
-
-
-def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
-    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
 
 
 def assert_same_bits(got: np.ndarray, want: np.ndarray, what: str = "") -> None:
@@ -46,26 +43,6 @@ def bits(lines: list[laser.Line]) -> list[tuple]:
         assert all(type(v) is float for v in floats) and type(ln.points) is int
         out.append((b"".join(struct.pack("<d", v) for v in floats), ln.points))
     return out
-
-
-def box_edges(cx, cy, length, depth, angle):
-    """The four edges of a length x depth rectangle centred at (cx, cy), turned by angle."""
-    c, s = math.cos(angle), math.sin(angle)
-    corners = [(cx + c * x - s * y, cy + s * x + c * y)
-               for x, y in ((-length / 2, -depth / 2), (length / 2, -depth / 2),
-                            (length / 2, depth / 2), (-length / 2, depth / 2))]
-    return [(*a, *b) for a, b in zip(corners, corners[1:] + corners[:1])]
-
-
-def random_scene(rng, n_boxes, n_circles, spread=3.0):
-    edges, circles = [], []
-    for _ in range(n_boxes):
-        edges += box_edges(rng.uniform(0.2, spread), rng.uniform(-spread, spread),
-                           rng.uniform(0.1, 2.0), rng.uniform(0.05, 0.5), rng.uniform(0, math.pi))
-    for _ in range(n_circles):
-        circles.append((rng.uniform(0.2, spread), rng.uniform(-spread, spread),
-                        rng.uniform(0.03, 0.3)))
-    return np.array(edges, dtype=float).reshape(-1, 4), np.array(circles).reshape(-1, 3)
 
 
 def reference_rows(origins, headings, angles, max_range, edges, circles, owners=None,
@@ -543,7 +520,7 @@ def pusher_scene(angle_deg, distance, pushers, length=1.5):
 def test_occluded_merges_extract_as_numpy():
     # Flockbots in front of the face split it into pieces that merge across the occlusion.
     rng = np.random.default_rng(7)
-    rows, thresholds = [], []
+    rows = []
     for k in range(150):
         pushers = tuple(rng.uniform(-0.7, 0.7, int(rng.integers(1, 4))))
         edges, circles = pusher_scene(rng.uniform(-25, 25), rng.uniform(0.6, 1.5), pushers)

@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from hitab_cli.errors import WorldError
 from hitab_cli.worlds import AgentSlot, make_world
 from hitab_cli.worlds.boxpush import kernels, laser, sim
+from tests.worlds.scenes import random_scene, same_bits
 
 TEAM = [AgentSlot("left", "Flockbot", "left"), AgentSlot("right", "Flockbot", "right"),
         AgentSlot("pioneer", "Pioneer", "middle")]
@@ -30,31 +31,6 @@ def bits(lines: list[laser.Line]) -> list[tuple]:
         assert type(ln.start) is tuple and type(ln.end) is tuple
         out.append((b"".join(struct.pack("<d", v) for v in floats), ln.points))
     return out
-
-
-def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
-    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
-
-
-def box_edges(cx, cy, length, depth, angle):
-    """The four edges of a length x depth rectangle centred at (cx, cy), turned by angle."""
-    c, s = math.cos(angle), math.sin(angle)
-    corners = [(cx + c * x - s * y, cy + s * x + c * y)
-               for x, y in ((-length / 2, -depth / 2), (length / 2, -depth / 2),
-                            (length / 2, depth / 2), (-length / 2, depth / 2))]
-    return [(*a, *b) for a, b in zip(corners, corners[1:] + corners[:1])]
-
-
-def random_scene(rng, n_boxes, n_circles, spread=3.0):
-    """Random boxes and circles around the origin (sensor frame, x ahead)."""
-    edges, circles = [], []
-    for _ in range(n_boxes):
-        edges += box_edges(rng.uniform(0.2, spread), rng.uniform(-spread, spread),
-                           rng.uniform(0.1, 2.0), rng.uniform(0.05, 0.5), rng.uniform(0, math.pi))
-    for _ in range(n_circles):
-        circles.append((rng.uniform(0.2, spread), rng.uniform(-spread, spread),
-                        rng.uniform(0.03, 0.3)))
-    return np.array(edges, dtype=float).reshape(-1, 4), np.array(circles).reshape(-1, 3)
 
 
 def pusher_scene(angle_deg, distance, pushers, length=1.5):

@@ -1,0 +1,32 @@
+"""Laser test scenes shared by the laser and kernel tests."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+def box_edges(cx, cy, length, depth, angle):
+    """The four edges of a length x depth rectangle centred at (cx, cy), turned by angle."""
+    c, s = math.cos(angle), math.sin(angle)
+    corners = [(cx + c * x - s * y, cy + s * x + c * y)
+               for x, y in ((-length / 2, -depth / 2), (length / 2, -depth / 2),
+                            (length / 2, depth / 2), (-length / 2, depth / 2))]
+    return [(*a, *b) for a, b in zip(corners, corners[1:] + corners[:1])]
+
+
+def random_scene(rng, n_boxes, n_circles, spread=3.0):
+    """Random boxes and circles around the origin (sensor frame, x ahead)."""
+    edges, circles = [], []
+    for _ in range(n_boxes):
+        edges += box_edges(rng.uniform(0.2, spread), rng.uniform(-spread, spread),
+                           rng.uniform(0.1, 2.0), rng.uniform(0.05, 0.5), rng.uniform(0, math.pi))
+    for _ in range(n_circles):
+        circles.append((rng.uniform(0.2, spread), rng.uniform(-spread, spread),
+                        rng.uniform(0.03, 0.3)))
+    return np.array(edges, dtype=float).reshape(-1, 4), np.array(circles).reshape(-1, 3)
