@@ -30,3 +30,16 @@ def random_scene(rng, n_boxes, n_circles, spread=3.0):
         circles.append((rng.uniform(0.2, spread), rng.uniform(-spread, spread),
                         rng.uniform(0.03, 0.3)))
     return np.array(edges, dtype=float).reshape(-1, 4), np.array(circles).reshape(-1, 3)
+
+
+def pusher_scene(angle_deg, distance, pushers, length=1.5):
+    """A box face `distance` ahead, tilted by `angle_deg`, with Flockbots in front of it."""
+    th = math.radians(angle_deg)
+    d = np.array([math.sin(th), math.cos(th)])
+    n = np.array([math.cos(th), -math.sin(th)])
+    c = np.array([distance, 0.0])
+    r_end, l_end = c - d * length / 2, c + d * length / 2
+    corners = [r_end, l_end, l_end + n * 0.2, r_end + n * 0.2]
+    edges = [(*a, *b) for a, b in zip(corners, corners[1:] + corners[:1])]
+    circles = [(*(c + along * d - n * 0.09), 0.089) for along in pushers]
+    return np.array(edges), np.array(circles).reshape(-1, 3)

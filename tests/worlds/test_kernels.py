@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 from hitab_cli.worlds import AgentSlot, make_world
 from hitab_cli.worlds.boxpush import kernels, laser
-from tests.worlds.scenes import box_edges, random_scene, same_bits
+from tests.worlds.scenes import box_edges, pusher_scene, random_scene, same_bits
 
 RAYS = laser.ray_angles(181)
 
@@ -502,19 +502,6 @@ def test_random_scenes_extract_as_numpy(seed):
         threshold = float(rng.uniform(0.01, 0.12))
         got = assert_twins(angles, ranges[None], line_range, threshold)
         assert_near(got, [laser.extract_lines(angles, ranges, line_range, threshold)])
-
-
-def pusher_scene(angle_deg, distance, pushers, length=1.5):
-    """A box face `distance` ahead, tilted by `angle_deg`, with Flockbots in front of it."""
-    th = math.radians(angle_deg)
-    d = np.array([math.sin(th), math.cos(th)])
-    n = np.array([math.cos(th), -math.sin(th)])
-    c = np.array([distance, 0.0])
-    r_end, l_end = c - d * length / 2, c + d * length / 2
-    corners = [r_end, l_end, l_end + n * 0.2, r_end + n * 0.2]
-    edges = [(*a, *b) for a, b in zip(corners, corners[1:] + corners[:1])]
-    circles = [(*(c + along * d - n * 0.09), 0.089) for along in pushers]
-    return np.array(edges), np.array(circles).reshape(-1, 3)
 
 
 def test_occluded_merges_extract_as_numpy():

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from hitab_cli.errors import WorldError
 from hitab_cli.worlds import AgentSlot, make_world
 from hitab_cli.worlds.boxpush import kernels, laser, sim
-from tests.worlds.scenes import random_scene, same_bits
+from tests.worlds.scenes import pusher_scene, random_scene, same_bits
 
 TEAM = [AgentSlot("left", "Flockbot", "left"), AgentSlot("right", "Flockbot", "right"),
         AgentSlot("pioneer", "Pioneer", "middle")]
@@ -31,19 +31,6 @@ def bits(lines: list[laser.Line]) -> list[tuple]:
         assert type(ln.start) is tuple and type(ln.end) is tuple
         out.append((b"".join(struct.pack("<d", v) for v in floats), ln.points))
     return out
-
-
-def pusher_scene(angle_deg, distance, pushers, length=1.5):
-    """A box face `distance` ahead, tilted by `angle_deg`, with Flockbots in front of it."""
-    th = math.radians(angle_deg)
-    d = np.array([math.sin(th), math.cos(th)])
-    n = np.array([math.cos(th), -math.sin(th)])
-    c = np.array([distance, 0.0])
-    r_end, l_end = c - d * length / 2, c + d * length / 2
-    corners = [r_end, l_end, l_end + n * 0.2, r_end + n * 0.2]
-    edges = [(*a, *b) for a, b in zip(corners, corners[1:] + corners[:1])]
-    circles = [(*(c + along * d - n * 0.09), 0.089) for along in pushers]
-    return np.array(edges), np.array(circles).reshape(-1, 3)
 
 
 def test_lines_are_built_like_the_dataclass_builds_them():
