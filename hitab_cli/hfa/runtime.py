@@ -427,15 +427,8 @@ class HFAInstance(Instance):
         """One Moore step: transition (unless the demonstrator drives it), then pulse."""
         values = self.last_features = self.features()
         if not self.forced:
-            state = self.state
-            tf = self.adef.learned.get(state)
-            if tf is not None and not self.agent.team.reference:  # `decide`, inlined
-                nxt = tf.decide(values)
-                if nxt not in self.adef.states:
-                    nxt = state
-            else:
-                nxt = self.decide(values)
-            if nxt != state:
+            nxt = self.decide(values)
+            if nxt != self.state:
                 self.enter(nxt)
         self.pulse()
 
