@@ -327,6 +327,7 @@ class BoxPushWorld(World):
         self._body_row: dict[Any, int] = {}
         self._row_cache: dict[str, np.ndarray] = {}
         self._odometry_now: dict[str, float] | None = None
+        self._body_buffer = _batch.Buffer() if _batch is not None else None
         self._pioneers = [rid for rid, r in self.robots.items() if r["slot"].kind == "Pioneer"]
         self._pioneer_row = {rid: i for i, rid in enumerate(self._pioneers)}
 
@@ -495,7 +496,7 @@ class BoxPushWorld(World):
         pymunk's batch reads: callers then read the bodies one by one (the same values)."""
         if self._bodies is not None or _batch is None or self.squads == 1 or not self.batched:
             return self._bodies
-        buf = self._body_buffer = getattr(self, "_body_buffer", None) or _batch.Buffer()
+        buf = self._body_buffer
         buf.clear()
         _batch.get_space_bodies(self.space, _BODY_FIELDS, buf)
         ids = np.frombuffer(buf.int_buf(), dtype=np.int64)
@@ -504,7 +505,6 @@ class BoxPushWorld(World):
             self._body_row = {b: row[b.id] for b in self.space.bodies}
             self._body_ids = ids.copy()
             self._row_cache = {}
-            self._geometry_plan = None  # it holds rows
         angle_xy = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 3)
         self._bodies = angle_xy[:, [1, 2, 0]]
         return self._bodies
@@ -562,7 +562,6 @@ class BoxPushWorld(World):
                 "circle_owner": np.array(c_owner, dtype=np.int64)}
 
     def _geometry_many(self) -> dict[str, np.ndarray]:
-        self._read_bodies()  # first: a new body order drops the plan
         g = self._geometry_plan
         if g is None:
             pio = [r for r in self.robots.values() if r["slot"].kind == "Pioneer"]
