@@ -318,6 +318,7 @@ class BoxPushWorld(World):
         self.box, self.box_shape = first["box"], first["shape"]
         self._box_start = first["start"]
         self._scan_cache: dict[str, tuple[int, Scan]] = {}
+        self._batch: dict[str, Any] | None = None
         self._geometry_cache: tuple[int, Any] | None = None
         self._noise_cache: tuple[int, np.ndarray] | None = None
         self._geometry_plan: dict[str, Any] | None = None
@@ -437,8 +438,8 @@ class BoxPushWorld(World):
             return lambda: "true" if self._bumped(agent) else "false"
         if sensor == "odometry":
             return lambda: self._odometry(agent)
-        key = "distance" if sensor == "laser.distance" else "box_angle"
-        return lambda: self.scan(agent)[key]
+        which = 0 if sensor == "laser.distance" else 1
+        return lambda: self._laser_features(agent)[which]
 
     def _odometry(self, agent: str) -> float:
         now = self._odometry_now
@@ -635,8 +636,9 @@ class BoxPushWorld(World):
         if cached is not None and cached[0] == self.ticks:
             return cached[1]
         if self.batched:
-            self._scan_all()
-            return self._scan_cache[agent][1]
+            out = self._batch_scan(agent)
+            self._scan_cache[agent] = (self.ticks, out)
+            return out
         p = self.params
         robot = self.robots[agent]
         ox, oy, h = self._laser_pose(agent)
@@ -686,16 +688,53 @@ class BoxPushWorld(World):
 
         if not exact.all():
             cast_in_full(np.flatnonzero(laser.cut_unsettled(ranges, cut + noise, line_range)))
-        many = _kernels().extract_many(angles, ranges, line_range,
-                                       threshold=self._line_threshold(), limit=1)
-        cast_in_full(np.array([i for i, lines in enumerate(many)
-                               if not exact[i] and laser.box_line(lines) is None], dtype=int))
-        ticks, cache = self.ticks, self._scan_cache
-        for i, a in enumerate(ids):
-            origin, h = (poses[i][0], poses[i][1]), poses[i][2]
-            later = None if exact[i] else partial(
-                self._full_ranges, g, origin, h, owners[i], noise[i])
-            cache[a] = (ticks, self._scan_result(origin, h, angles, ranges[i], many[i], later))
+        lines, offsets = _kernels().extract_arrays(angles, ranges, line_range,
+                                                   threshold=self._line_threshold())
+        # The longest line of each scan is its box line if long enough (`laser.box_line`).
+        first = np.minimum(offsets[:-1], max(len(lines) - 1, 0))
+        boxed = offsets[1:] > offsets[:-1]
+        if len(lines):
+            boxed &= (lines[first, 6] >= laser.MIN_LENGTH) & (lines[first, 7] >= laser.MIN_POINTS)
+        cast_in_full(np.flatnonzero(~boxed & ~exact))
+        distance = np.where(boxed, lines[first, 5], 0.0) if len(lines) else np.zeros(len(ids))
+        box_angle = np.where(boxed, lines[first, 4], 0.0) if len(lines) else np.zeros(len(ids))
+        for i in np.flatnonzero(~boxed).tolist():
+            distance[i] = laser.fallback_distance(angles, ranges[i], full)
+        self._batch = {"ticks": self.ticks, "poses": poses, "ranges": ranges, "exact": exact,
+                       "lines": lines, "first": first, "boxed": boxed, "geometry": g,
+                       "owners": owners, "noise": noise,
+                       "features": dict(zip(ids, zip(distance.tolist(), box_angle.tolist())))}
+
+    def _batch_scan(self, agent: str) -> Scan:
+        """The `Scan` of Pioneer `agent` from this tick's batch (`_scan_all`)."""
+        b = self._laser_batch()
+        i = self._pioneer_row[agent]
+        x, y, h = b["poses"][i]
+        line = None
+        if b["boxed"][i]:
+            r = b["lines"][b["first"][i]].tolist()
+            line = laser.Line((r[0], r[1]), (r[2], r[3]), r[4], r[5], r[6], int(r[7]))
+        later = None if b["exact"][i] else partial(
+            self._full_ranges, b["geometry"], (x, y), h, b["owners"][i], b["noise"][i])
+        distance, box_angle = b["features"][agent]
+        return Scan({"origin": (x, y), "heading": h, "angles": self._ray_angles(),
+                     "ranges": b["ranges"][i] if later is None else None, "line": line,
+                     "distance": distance, "box_angle": box_angle}, later)
+
+    def _laser_batch(self) -> dict[str, Any]:
+        """This tick's batch of every Pioneer's scan (made on first use)."""
+        b = self._batch
+        if b is None or b["ticks"] != self.ticks:
+            self._scan_all()
+            b = self._batch
+        return b
+
+    def _laser_features(self, agent: str) -> tuple[float, float]:
+        """(distance, box angle) of Pioneer `agent`'s scan this tick."""
+        if self.batched:
+            return self._laser_batch()["features"][agent]
+        scan = self.scan(agent)
+        return scan["distance"], scan["box_angle"]
 
     def _cast(self, g: dict[str, np.ndarray], origins, headings, owners, angles,
               max_range: float) -> np.ndarray:
