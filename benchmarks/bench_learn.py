@@ -74,7 +74,6 @@ def main() -> None:
     print(f"(a) build all transition functions: {build * 1e3:.1f} ms "
           f"(target < 50 ms; first call with sklearn import {first * 1e3:.0f} ms)")
 
-    import numpy as np
 
     samples = ss.active_for("ForwardFast")
     row = ("false", 1.234, 9.5, -100.0)

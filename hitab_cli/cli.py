@@ -360,7 +360,6 @@ def replay(
         for name, path in result.saved:
             out.print(f"saved {name} -> {path}")
     else:
-        from hitab_cli.session.setup import resimulate
 
         frames = [] if render else None
         if render:

@@ -18,7 +18,7 @@ from typing import Any, Callable, Protocol
 from hitab_cli.errors import HitabError
 from hitab_cli.hfa.conditions import Predicate, compile_condition
 from hitab_cli.spec import model as m
-from hitab_cli.spec.check import canonical_state, resolve_target, state_table
+from hitab_cli.spec.check import resolve_target, state_table
 from hitab_cli.spec.index import BUILTIN_FEATURE_INFO, FeatureInfo, Index
 from hitab_cli.spec.units import UNITS, to_si
 

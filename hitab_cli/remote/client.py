@@ -610,8 +610,8 @@ class RemoteWorld(World):
         self._request("ping")
 
     def render(self, labels: dict[str, str] | None = None, size: int = 480):
-        raise WorldError(f"a remote world is drawn where it runs: serve it with "
-                         f"`hitab world SPEC --serve PORT --render out.gif`")
+        raise WorldError("a remote world is drawn where it runs: serve it with "
+                         "`hitab world SPEC --serve PORT --render out.gif`")
 
 
 def _order(obs: dict) -> tuple[int, int]:

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator
 
 from hitab_cli.errors import HitabError, WorldError
-from hitab_cli.hfa.runtime import Agent, HFAInstance, JointInstance, Program, Team
+from hitab_cli.hfa.runtime import Agent, HFAInstance, Program, Team
 from hitab_cli.spec.index import Index
 
 

@@ -7,7 +7,6 @@ from pathlib import Path
 from typing import Any
 
 from hitab_cli.errors import LogError, SessionError
-from hitab_cli.hfa.runtime import Program
 from hitab_cli.session.episodes import Setup, make_team_world, prepare
 from hitab_cli.session.log import LOG_FORMAT, LogContents, LogWriter, spec_identity
 from hitab_cli.session.teleop import Teleop

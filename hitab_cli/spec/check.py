@@ -13,7 +13,7 @@ from pathlib import Path
 from hitab_cli.errors import SpecError, WorldError
 from hitab_cli.spec import model as m
 from hitab_cli.spec.diagnostics import Diagnostic, error, warning
-from hitab_cli.spec.index import BOOL, FeatureInfo, Index, Kind, suggest
+from hitab_cli.spec.index import FeatureInfo, Index, Kind, suggest
 from hitab_cli.spec.parser import parse_text, read_source
 from hitab_cli.spec.units import UNITS, dimension
 

@@ -98,7 +98,6 @@ def test_auto_head_scans_then_tracks_and_glances_up_for_the_goal():
     assert v.tilt == UP
     tilts, goal_updates = [], 0
     for i in range(40):
-        before = v.goal_visible, v.goal_bearing
         v.frame((0.0, 0.0, 0.0), (0.3, 0.0), GOAL, i * 0.1)   # ball in the head-up blind zone
         tilts.append(v.tilt)
         goal_updates += v.tilt == UP

@@ -160,7 +160,7 @@ class Attacker:
             self.sampling = True
             self.plan = [("wait_camera", 1)]
             return
-        samples, self.samples, misses, self.misses = self.samples, [], self.misses, 0
+        samples, self.samples, self.misses = self.samples, [], 0
         if not samples:
             if math.hypot(*self.last) < 0.2:      # lost under the feet: kick blind
                 self.kick(w, 1.0 if self.last[1] >= 0 else -1.0)
