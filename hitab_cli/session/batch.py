@@ -168,10 +168,7 @@ def run_batch(seeds: Sequence[int], *, setup: Setup | None = None, recipe: Recip
         nonlocal here
         if here is None:
             here = recipe.build()
-        result = run_episode(here, seeds[i], frames if i == 0 else None)
-        done.append((i, result))
-        if progress is not None:
-            progress(result)
+        _finish((i, run_episode(here, seeds[i], frames if i == 0 else None)), done, progress)
 
     rest = list(enumerate(seeds))
     if frames is not None and seeds:
@@ -189,6 +186,13 @@ def run_batch(seeds: Sequence[int], *, setup: Setup | None = None, recipe: Recip
             run_here(i)
         _run_local(recipe, rest, workers, done, progress, here)
     return [r for _, r in sorted(done, key=lambda pair: pair[0])]
+
+
+def _finish(pair: tuple[int, EpisodeResult], done: list, progress: Progress | None) -> None:
+    """Keep a finished episode (its index and result) and report it."""
+    done.append(pair)
+    if progress is not None:
+        progress(pair[1])
 
 
 def _run_local(recipe: Recipe, tasks: list[tuple[int, int]], workers: int,
@@ -212,9 +216,7 @@ def _run_local(recipe: Recipe, tasks: list[tuple[int, int]], workers: int,
     try:
         for pair in Parallel(n_jobs=workers, backend="loky",
                              return_as="generator_unordered")(jobs):
-            done.append(pair)
-            if progress is not None:
-                progress(pair[1])
+            _finish(pair, done, progress)
     except TerminatedWorkerError as exc:
         raise ClusterError(f"a worker process died: {exc}") from None
 
@@ -239,10 +241,7 @@ def _run_forked(recipe: Recipe, tasks: list[tuple[int, int]], workers: int,
         with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as ex:
             futures = [ex.submit(_episode, recipe, i, s) for i, s in tasks]
             for future in as_completed(futures):
-                pair = future.result()
-                done.append(pair)
-                if progress is not None:
-                    progress(pair[1])
+                _finish(future.result(), done, progress)
     except BrokenProcessPool as exc:
         raise ClusterError(f"a worker process died: {exc}") from None
 
@@ -268,10 +267,7 @@ def _run_dask(recipe: Recipe, tasks: list[tuple[int, int]], address: str,
                                  [s for _, s in tasks], pure=False)
         meanwhile()
         for future in as_completed(futures, loop=client.loop):
-            pair = future.result()
-            done.append(pair)
-            if progress is not None:
-                progress(pair[1])
+            _finish(future.result(), done, progress)
     except KilledWorker as exc:
         raise ClusterError(f"Dask workers died running an episode: {exc}") from None
     except (CommClosedError, CancelledError) as exc:  # the scheduler went away
