@@ -752,8 +752,23 @@ def _as_lines(rows: np.ndarray, offsets: np.ndarray, limit: int | None = None
                     + np.repeat(offsets[:-1] - (ends - count), count)]
         bounds = [0] + ends.tolist()
     values = rows.tolist()
-    return [[new((v[0], v[1]), (v[2], v[3]), v[4], v[5], v[6], int(v[7]))
-             for v in values[lo:hi]] for lo, hi in zip(bounds[:-1], bounds[1:])]
+    return [[line_of_row(v, new) for v in values[lo:hi]]
+            for lo, hi in zip(bounds[:-1], bounds[1:])]
+
+
+def line_of_row(v, new=None) -> laser.Line:
+    """The `laser.Line` of one row of `extract_arrays` (as a list of floats)."""
+    return (new or _new_line)((v[0], v[1]), (v[2], v[3]), v[4], v[5], v[6], int(v[7]))
+
+
+def box_rows(lines: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`laser.box_line` of every scan of `extract_arrays`: per scan the row of its longest line
+    and whether that line is the box (long enough, with enough points)."""
+    first = np.minimum(offsets[:-1], max(len(lines) - 1, 0))
+    boxed = offsets[1:] > offsets[:-1]
+    if len(lines):
+        boxed &= (lines[first, 6] >= laser.MIN_LENGTH) & (lines[first, 7] >= laser.MIN_POINTS)
+    return first, boxed
 
 
 def extract_many(angles, ranges, line_range: float, threshold: float = 0.04,

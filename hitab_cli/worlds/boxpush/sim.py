@@ -96,6 +96,11 @@ def _pose(body) -> tuple[float, float, float]:
     return pos.x, pos.y, _cp.cpBodyGetAngle(handle)
 
 
+def _laser_origin(x: float, y: float, h: float) -> tuple[float, float, float]:
+    """The laser's origin and heading on a Pioneer at (x, y) heading h."""
+    return x + LASER_OFFSET * math.cos(h), y + LASER_OFFSET * math.sin(h), h
+
+
 def _poses(bodies) -> np.ndarray:
     """(n, 3) array of the bodies' `_pose`s."""
     return np.array([_pose(b) for b in bodies], dtype=float).reshape(-1, 3)
@@ -606,18 +611,16 @@ class BoxPushWorld(World):
                 g["circles"][g["circle_owner"] != exclude_group])
 
     def _laser_pose(self, agent: str) -> tuple[float, float, float]:
-        x, y, h = _pose(self.robots[agent]["body"])
-        return x + LASER_OFFSET * math.cos(h), y + LASER_OFFSET * math.sin(h), h
+        return _laser_origin(*_pose(self.robots[agent]["body"]))
 
     def _laser_poses(self) -> list[tuple[float, float, float]]:
         """`_laser_pose` of every Pioneer, in `_pioneers` order."""
         read = self._read_bodies()
         if read is None:
             return [self._laser_pose(a) for a in self._pioneers]
-        cos, sin = math.cos, math.sin
         bodies = [self.robots[a]["body"] for a in self._pioneers]
-        return [(x + LASER_OFFSET * cos(h), y + LASER_OFFSET * sin(h), h)
-                for x, y, h in read[self._rows_of("lasers", bodies)].tolist()]
+        poses = read[self._rows_of("lasers", bodies)].tolist()
+        return [_laser_origin(x, y, h) for x, y, h in poses]
 
     def scan(self, agent: str) -> Scan:
         """This tick's laser scan of Pioneer `agent` and the features derived from it (cached).
@@ -648,7 +651,12 @@ class BoxPushWorld(World):
         ranges = laser.with_noise(true, self._noise([agent])[0])
         lines = _kernels().extract_many_py(angles, ranges[None, :], p["laser.line_range"],
                                            threshold=self._line_threshold(), limit=1)[0]
-        out = self._scan_result((ox, oy), h, angles, ranges, lines)
+        line = laser.box_line(lines)
+        if line is not None:
+            distance, box_angle = line.distance, line.angle
+        else:
+            distance, box_angle = laser.fallback_distance(angles, ranges, p["laser.range"]), 0.0
+        out = self._scan_result((ox, oy), h, ranges, line, float(distance), float(box_angle))
         self._scan_cache[agent] = (self.ticks, out)
         return out
 
@@ -690,11 +698,7 @@ class BoxPushWorld(World):
             cast_in_full(np.flatnonzero(laser.cut_unsettled(ranges, cut + noise, line_range)))
         lines, offsets = _kernels().extract_arrays(angles, ranges, line_range,
                                                    threshold=self._line_threshold())
-        # The longest line of each scan is its box line if long enough (`laser.box_line`).
-        first = np.minimum(offsets[:-1], max(len(lines) - 1, 0))
-        boxed = offsets[1:] > offsets[:-1]
-        if len(lines):
-            boxed &= (lines[first, 6] >= laser.MIN_LENGTH) & (lines[first, 7] >= laser.MIN_POINTS)
+        first, boxed = _kernels().box_rows(lines, offsets)
         cast_in_full(np.flatnonzero(~boxed & ~exact))
         distance = np.where(boxed, lines[first, 5], 0.0) if len(lines) else np.zeros(len(ids))
         box_angle = np.where(boxed, lines[first, 4], 0.0) if len(lines) else np.zeros(len(ids))
@@ -710,16 +714,11 @@ class BoxPushWorld(World):
         b = self._laser_batch()
         i = self._pioneer_row[agent]
         x, y, h = b["poses"][i]
-        line = None
-        if b["boxed"][i]:
-            r = b["lines"][b["first"][i]].tolist()
-            line = laser.Line((r[0], r[1]), (r[2], r[3]), r[4], r[5], r[6], int(r[7]))
+        line = _kernels().line_of_row(b["lines"][b["first"][i]].tolist()) \
+            if b["boxed"][i] else None
         later = None if b["exact"][i] else partial(
             self._full_ranges, b["geometry"], (x, y), h, b["owners"][i], b["noise"][i])
-        distance, box_angle = b["features"][agent]
-        return Scan({"origin": (x, y), "heading": h, "angles": self._ray_angles(),
-                     "ranges": b["ranges"][i] if later is None else None, "line": line,
-                     "distance": distance, "box_angle": box_angle}, later)
+        return self._scan_result((x, y), h, b["ranges"][i], line, *b["features"][agent], later)
 
     def _laser_batch(self) -> dict[str, Any]:
         """This tick's batch of every Pioneer's scan (made on first use)."""
@@ -778,18 +777,13 @@ class BoxPushWorld(World):
             return cached[1] * sigma
         return cached[1][[self._pioneer_row[a] for a in agents]] * sigma
 
-    def _scan_result(self, origin, h: float, angles, ranges, lines, later=None) -> Scan:
-        """The `Scan` of a laser's noisy ranges and lines. With `later`, `ranges` need only be
-        right where the lines read them (there is a box line) and `later()` gives them all."""
-        line = laser.box_line(lines)
-        if line is not None:
-            distance, box_angle = line.distance, line.angle
-        else:
-            distance = laser.fallback_distance(angles, ranges, self.params["laser.range"])
-            box_angle = 0.0
-        return Scan({"origin": origin, "heading": h, "angles": angles,
+    def _scan_result(self, origin, h: float, ranges, line, distance: float, box_angle: float,
+                     later=None) -> Scan:
+        """The `Scan` of a laser. With `later`, `ranges` need only be right where the lines read
+        them (there is a box line) and `later()` gives them all."""
+        return Scan({"origin": origin, "heading": h, "angles": self._ray_angles(),
                      "ranges": ranges if later is None else None, "line": line,
-                     "distance": float(distance), "box_angle": float(box_angle)}, later)
+                     "distance": distance, "box_angle": box_angle}, later)
 
     # ----- actions ------------------------------------------------------------------------
 
