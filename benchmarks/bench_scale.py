@@ -43,6 +43,8 @@ def squads_for(members: int) -> int:
 class Instant:
     """A world that answers every sensor at once: the runtime's own cost, without physics."""
 
+    deferred_actions = True  # its actions do nothing, so the team may tick in waves
+
     def __init__(self, squads: int) -> None:
         self.params = {"squads": squads}
 
@@ -66,8 +68,10 @@ def library():
     return swarm.train(scratch_dir() / "library")[1].library
 
 
-def tick_rates(lib, members: int, physics: bool, ticks: int) -> tuple[int, float]:
-    """(team members, seconds per tick) of the swarm team."""
+def tick_rates(lib, members: int, physics: bool, ticks: int, waves: bool = True
+               ) -> tuple[int, float]:
+    """(team members, seconds per tick) of the swarm team; `waves=False` ticks it depth
+    first (`Team.batched`)."""
     from hitab_cli.hfa.runtime import Team
     from hitab_cli.session.episodes import frozen_heap, make_team_world, prepare
     from hitab_cli.spec.check import load_checked
@@ -79,6 +83,7 @@ def tick_rates(lib, members: int, physics: bool, ticks: int) -> tuple[int, float
     else:
         world = Instant(k)
         team = Team(setup.program, world)
+    team.batched = waves
     team.start()
     for _ in range(5):   # warm-up: the first ticks compile getters and generated trees
         team.tick()
@@ -226,6 +231,10 @@ def main(argv: list[str] | None = None) -> int:
             row(f"team ticks/s, {members} members, "
                 f"{'with physics (swarm world)' if physics else 'no physics'}",
                 f"{1 / dt:.1f} /s", f"{dt / members * 1e6:.1f} us per member-tick")
+    members, depth_first = tick_rates(lib, sizes[-1], False, 10 if quick else 20, waves=False)
+    row(f"team tick in waves vs depth first, {members} members, no physics",
+        f"{depth_first / (per_member[(False, sizes[-1])] * members):.2f}x",
+        f"{depth_first * 1e3:.1f} ms depth first (`Team.batched = False`)")
     for physics in (False, True):
         lo, hi = sizes[1], sizes[-1]
         ratio = per_member[(physics, hi)] / per_member[(physics, lo)]

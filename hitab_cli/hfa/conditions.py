@@ -8,7 +8,7 @@ around (`in (350 deg, 10 deg]`).
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 from hitab_cli.spec import model as m
 from hitab_cli.spec.index import FeatureInfo
@@ -44,21 +44,48 @@ def compile_condition(cond: m.Condition | None, info_of: Callable[[str], Feature
     if isinstance(cond, m.Not):
         inner = compile_condition(cond.item, info_of, key_of)
         return lambda get: not inner(get)
+    key, test = _leaf(cond, info_of, key_of)
+    return lambda get: test(get(key))
+
+
+def compile_condition_many(cond: m.Condition | None, info_of: Callable[[str], FeatureInfo],
+                           key_of: Callable[[m.Ref], str]
+                           ) -> tuple[set[str], Callable[[Mapping[str, list], int], list[bool]]]:
+    """`compile_condition` over columns: the keys it reads, and `p(columns, n)`, the list of
+    the predicate's values on rows 0..n-1 of `columns` (key -> list of values). Each test on
+    a value is the same function `compile_condition` applies."""
+    if cond is None or isinstance(cond, m.Always):
+        return set(), lambda cols, n: [True] * n
+    if isinstance(cond, (m.And, m.Or)):
+        parts = [compile_condition_many(c, info_of, key_of) for c in cond.items]
+        keys = set().union(*(k for k, _ in parts))
+        fold = all if isinstance(cond, m.And) else any
+        return keys, lambda cols, n: [fold(row) for row in zip(*(p(cols, n) for _, p in parts))]
+    if isinstance(cond, m.Not):
+        keys, inner = compile_condition_many(cond.item, info_of, key_of)
+        return keys, lambda cols, n: [not v for v in inner(cols, n)]
+    key, test = _leaf(cond, info_of, key_of)
+    return {key}, lambda cols, n: [test(v) for v in cols[key]]
+
+
+def _leaf(cond: m.Condition, info_of: Callable[[str], FeatureInfo],
+          key_of: Callable[[m.Ref], str]) -> tuple[str, Callable[[Any], bool]]:
+    """The key a one-feature condition reads and its test on that feature's value."""
     ref = cond.feature
     info = info_of(ref.name)
     key = key_of(ref)
     if isinstance(cond, m.Truthy):
         if info.kind == "categorical":
-            return lambda get: get(key) == "true"
-        return lambda get: bool(get(key))
+            return key, lambda x: x == "true"
+        return key, bool
     if isinstance(cond, m.InSet):
         if info.kind == "categorical":
             labels = frozenset(str(v) for v in cond.values)
-            return lambda get: get(key) in labels
+            return key, lambda x: x in labels
         nums = frozenset(_num(v, info) for v in cond.values)
-        return lambda get: get(key) in nums
+        return key, lambda x: x in nums
     if isinstance(cond, m.Compare):
-        return _compare(key, cond.op, cond.value, info)
+        return key, _compare(cond.op, cond.value, info)
     if isinstance(cond, m.InInterval):
         lo, hi = _num(cond.low, info), _num(cond.high, info)
         lo_closed, hi_closed = cond.low_closed, cond.high_closed
@@ -72,10 +99,10 @@ def compile_condition(cond: m.Condition | None, info_of: Callable[[str], Feature
             period = info.period
             wlo, whi = _wrap(lo, period), _wrap(hi, period)
             if wlo <= whi:
-                return lambda get: inside(_wrap(get(key), period), wlo, whi)
-            return lambda get: (inside(_wrap(get(key), period), wlo, period + 1.0)
-                                or inside(_wrap(get(key), period), -1.0, whi))
-        return lambda get: inside(get(key))
+                return key, lambda x: inside(_wrap(x, period), wlo, whi)
+            return key, lambda x: (inside(_wrap(x, period), wlo, period + 1.0)
+                                   or inside(_wrap(x, period), -1.0, whi))
+        return key, inside
     raise TypeError(f"unknown condition {cond!r}")
 
 
@@ -92,17 +119,17 @@ _OPS = {
 }
 
 
-def _compare(key: str, op: str, value: m.Value, info: FeatureInfo) -> Predicate:
+def _compare(op: str, value: m.Value, info: FeatureInfo) -> Callable[[Any], bool]:
     fn = _OPS[op]
     if info.kind == "categorical":
         label = str(value)
-        return lambda get: fn(get(key), label)
+        return lambda x: fn(x, label)
     ref = _num(value, info)
     if info.kind == "toroidal":
         period = info.period
         if op in ("==", "!="):
             target = _wrap(ref, period)
-            return lambda get: fn(_wrap(get(key), period), target)
+            return lambda x: fn(_wrap(x, period), target)
         target = _signed(ref, period)
-        return lambda get: fn(_signed(get(key), period), target)
-    return lambda get: fn(get(key), ref)
+        return lambda x: fn(_signed(x, period), target)
+    return lambda x: fn(x, ref)

@@ -13,10 +13,11 @@ parameters) out. It knows nothing of pymunk.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from itertools import accumulate
 from typing import Any, Callable, Protocol
 
 from hitab_cli.errors import HitabError
-from hitab_cli.hfa.conditions import Predicate, compile_condition
+from hitab_cli.hfa.conditions import Predicate, compile_condition, compile_condition_many
 from hitab_cli.spec import model as m
 from hitab_cli.spec.check import resolve_target, state_table
 from hitab_cli.spec.index import BUILTIN_FEATURE_INFO, FeatureInfo, Index
@@ -37,8 +38,13 @@ class Env(Protocol):
 
     # Optional: `reader(agent, sensor, args)` returns a function of no arguments that reads
     # the sensor as `read` would, checked once; it must stay valid when the world is reset.
-    # Optional: `sticky_actions = True` says an action goes on until the robot's next `act` or
-    # `idle` (or a reset), so the runtime does not resend an unchanged one every tick.
+    # Optional: `sticky_actions = True` says an action (and idling) goes on until the robot's
+    # next `act` or `idle` (or a reset), so the runtime does not resend an unchanged one.
+    # Optional: `deferred_actions = True` says an action takes effect only when the world
+    # ticks, so no reading within a control tick sees it (the team may then tick in waves).
+    # Optional: `sensor_table(sensor, args)` returns None or a function of no arguments that
+    # gives this tick's reading of `sensor` for every agent that has it (name -> the value
+    # `read` gives), for reading a feature of many members at once.
 
     def act(self, agent: str, action: str, args: dict[str, Any]) -> None: ...
 
@@ -191,6 +197,17 @@ class Program:
                             features, rules, classifier, settings)
 
 
+def _condition_refs(cond: m.Condition | None) -> list[m.Ref]:
+    """The feature references of a condition."""
+    if cond is None or isinstance(cond, m.Always):
+        return []
+    if isinstance(cond, (m.And, m.Or)):
+        return [r for c in cond.items for r in _condition_refs(c)]
+    if isinstance(cond, m.Not):
+        return _condition_refs(cond.item)
+    return [cond.feature]
+
+
 def canonical_feature(ref: m.Ref, params: list[str]) -> str:
     """A feature's key with its bindings in parameter order: `Bearing(X)`."""
     if not ref.args:
@@ -212,6 +229,9 @@ def canonical_feature(ref: m.Ref, params: list[str]) -> str:
 
 class Agent:
     """One team member at run time: a robot or a controller, with its current behavior."""
+
+    __slots__ = ("team", "name", "kind", "subs", "groups", "parent", "current", "dummy",
+                 "is_controller")
 
     def __init__(self, team: "Team", name: str, kind: str) -> None:
         self.team = team
@@ -256,6 +276,7 @@ class Agent:
 class Instance:
     """A behavior being run by an agent."""
 
+    __slots__ = ()
     behavior: str
 
     def reset(self) -> None: ...
@@ -266,12 +287,15 @@ class Instance:
 class AtomicInstance(Instance):
     """A hard-coded behavior: each pulse sends its action to the world."""
 
-    def __init__(self, agent: Agent, decl: m.BehaviorDecl, bindings: dict[str, str]) -> None:
+    __slots__ = ("agent", "decl", "behavior", "action", "args")
+
+    def __init__(self, agent: Agent, decl: m.BehaviorDecl, bindings: dict[str, str],
+                 args: dict[str, Any] | None = None) -> None:
         self.agent = agent
         self.decl = decl
         self.behavior = decl.name
         self.action = decl.action.name if decl.action else decl.name
-        self.args = _action_args(decl, bindings)
+        self.args = _action_args(decl, bindings) if args is None else args
 
     def pulse(self) -> None:
         self.agent.team.act(self.agent, self.action, self.args)
@@ -298,18 +322,19 @@ def _action_args(decl: m.BehaviorDecl, bindings: dict[str, str]) -> dict[str, An
 class JointInstance(Instance):
     """A controller's joint behavior: each subordinate runs its assigned behavior."""
 
+    __slots__ = ("agent", "decl", "behavior")
+
     def __init__(self, agent: Agent, decl: m.JointDecl) -> None:
         self.agent = agent
         self.decl = decl
         self.behavior = decl.name
 
     def reset(self) -> None:
-        index = self.agent.team.program.index
+        bindings = self.agent.team.assigned_bindings
         for a in self.decl.assignments:
             for sub in self.agent.groups[a.slot]:
                 if sub.dummy is None:  # a teleoperated dummy keeps what the trainer gave it
-                    sub.run(a.behavior.name,
-                            _bindings(index, sub.kind, a.behavior.name, a.behavior.args))
+                    sub.run(a.behavior.name, bindings(a, sub.kind))
 
     def pulse(self) -> None:
         tick = self.agent.team.tick_agent
@@ -321,6 +346,9 @@ class JointInstance(Instance):
 
 class HFAInstance(Instance):
     """A running automaton: current state, counter, done/failed flags, children per state."""
+
+    __slots__ = ("agent", "adef", "behavior", "bindings", "state", "counter", "done", "failed",
+                 "forced", "children", "last_features", "_plan", "on_transition")
 
     def __init__(self, agent: Agent, adef: AutomatonDef, bindings: dict[str, str]) -> None:
         self.agent = agent
@@ -487,9 +515,14 @@ class Team:
                     sub.parent = agent
         self.roots = self.roots_of_tree()
         self.actions: dict[str, tuple[str, dict]] = {}
+        self._action_args: dict[tuple, dict[str, Any]] = {}
+        self._assigned: dict[tuple, dict[str, str]] = {}
         self._getters: dict[tuple[str, str], Callable[[Agent, Any], Any]] = {}
         #: Decide with the reference tree walk instead of generated code (tests compare them).
         self.reference = False
+        #: Tick in waves where that is the same as depth first (`hitab_cli.hfa.waves`);
+        #: False always ticks depth first (tests compare them).
+        self.batched = True
 
     @property
     def env(self) -> Env:
@@ -501,6 +534,9 @@ class Team:
         self._env = env
         self._sticky = bool(getattr(env, "sticky_actions", False))
         self._getters = {}
+        self._getters_many: dict[tuple[str, str], Callable[[list[Agent]], list]] = {}
+        self._columns: dict[int, list | None] = {}
+        self._waves: bool | None = None  # decided on the first tick
 
     def roots_of_tree(self) -> list[Agent]:
         """Members with no controller above them."""
@@ -530,6 +566,15 @@ class Team:
                 self.agents[mem.name].run(mem.runs.name, _bindings(index, mem.kind, mem.runs.name,
                                                                     mem.runs.args))
 
+    def assigned_bindings(self, assignment: m.Assignment, kind: str) -> dict[str, str]:
+        """The bindings a joint behavior's `assignment` gives a subordinate of `kind`."""
+        key = (id(assignment), kind)
+        got = self._assigned.get(key)
+        if got is None:
+            b = assignment.behavior
+            got = self._assigned[key] = _bindings(self.program.index, kind, b.name, b.args)
+        return got
+
     def instantiate(self, agent: Agent, behavior: str, bindings: dict[str, str]) -> Instance:
         index = self.program.index
         found = index.behavior(agent.kind, behavior)
@@ -537,7 +582,15 @@ class Team:
             raise RuntimeError_(f"{agent.kind} has no behavior {behavior!r}")
         what, decl = found
         if what == "atomic":
-            return AtomicInstance(agent, decl, bindings)
+            if decl.kind != "continuous":
+                return AtomicInstance(agent, decl, bindings)
+            # One args dict per continuous behavior and bindings, shared (and never changed):
+            # a sticky world sees it entered again as the action it is still carrying out.
+            key = (id(decl), tuple(sorted(bindings.items())))
+            args = self._action_args.get(key)
+            if args is None:
+                args = self._action_args[key] = _action_args(decl, bindings)
+            return AtomicInstance(agent, decl, bindings, args)
         if what == "joint":
             return JointInstance(agent, decl)
         return HFAInstance(agent, self.program.automaton(behavior), bindings)
@@ -555,9 +608,31 @@ class Team:
             cur.pulse()
 
     def tick(self) -> None:
-        """One control tick of the whole team (the world is stepped by the caller)."""
+        """One control tick of the whole team (the world is stepped by the caller): depth
+        first, or in waves where that is the same (`hitab_cli.hfa.waves`)."""
+        if self.uses_waves:
+            from hitab_cli.hfa import waves
+
+            waves.tick(self)
+            return
         for agent in self.roots:
             self.tick_agent(agent)
+
+    @property
+    def uses_waves(self) -> bool:
+        """Whether `tick` goes in waves: `batched`, a world whose actions wait for its tick
+        (`deferred_actions`), and no behavior signals."""
+        if self._waves is None:
+            self._waves = bool(getattr(self.env, "deferred_actions", False)) \
+                and not self._signals()
+        return self._waves and self.batched
+
+    def _signals(self) -> bool:
+        """Whether a member of the team reads another's behavior (a behavior signal)."""
+        kinds = self.program.index.kinds
+        return any(isinstance(f, m.DerivedFeature) and isinstance(f.source, m.Signal)
+                   for k in {a.kind for a in self.agents.values()}
+                   for f in kinds[k].features.values())
 
     def act(self, agent: Agent, action: str, args: dict[str, Any]) -> None:
         name = agent.name
@@ -574,6 +649,10 @@ class Team:
             for sub in agent.subs.values():
                 self.idle(sub)
             return
+        if self._sticky:
+            last = self.actions.get(agent.name)
+            if last is not None and last[0] == "idle":
+                return  # the robot is still idle
         self.actions[agent.name] = ("idle", {})
         idle = getattr(self.env, "idle", None)
         if idle is not None:
@@ -587,6 +666,139 @@ class Team:
         if got is None:
             got = self._getters[key] = self._compile_getter(kind, name)
         return got
+
+    def feature_columns(self, adef: AutomatonDef) -> list[tuple[str | None, Any]] | None:
+        """How to read automaton `adef`'s features for many instances at once, per feature:
+        ("counter" or the flag name, None) for those read from the instance itself, else
+        (None, `getter_many`); None when a feature has bindings (each instance then reads
+        its own, `HFAInstance.features`)."""
+        key = id(adef)
+        if key in self._columns:
+            return self._columns[key]
+        plan: list[tuple[str | None, Any]] | None = []
+        for f in adef.features:
+            if f.name in ("counter", "done", "failed"):
+                plan.append((f.name, None))
+            elif f.bindings:
+                plan = None
+                break
+            else:
+                plan.append((None, self.getter_many(adef.kind, f.name)))
+        self._columns[key] = plan
+        return plan
+
+    def getter_many(self, kind: str, name: str) -> Callable[[list[Agent]], list]:
+        """A function `(agents) -> values` giving feature `name` (no bindings) of each of
+        `agents`, all of `kind`: `[getter(kind, name)(a, None) for a in agents]`, with fewer
+        calls per agent."""
+        key = (kind, name)
+        got = self._getters_many.get(key)
+        if got is None:
+            got = self._getters_many[key] = self._compile_getter_many(kind, name)
+        return got
+
+    def _compile_getter_many(self, kind: str, name: str) -> Callable[[list[Agent]], list]:
+        one = self.getter(kind, name)
+        if name in ("done", "failed"):
+            return lambda agents: ["true" if getattr(a.current, name, False) else "false"
+                                   for a in agents]
+        index = self.program.index
+        decl = index.feature(kind, name)
+        if isinstance(decl, m.SensorFeature):
+            table = self._sensor_table(decl, one)
+            if table is not None:
+                return table
+        elif isinstance(decl, m.DerivedFeature):
+            src = decl.source
+            if isinstance(src, m.PassedUp):
+                slot_decl = index.kinds[kind].slots.get(src.slot)
+                if slot_decl is not None and not slot_decl.many:
+                    slot, sub_many = src.slot, self.getter_many(slot_decl.kind, src.feature)
+                    return lambda agents: sub_many([a.subs[slot] for a in agents])
+            elif isinstance(src, m.Aggregate) and src.op in ("all", "any", "count"):
+                return self._aggregate_many(src)
+        return lambda agents: [one(a, None) for a in agents]
+
+    def _sensor_table(self, decl: m.SensorFeature, one: Callable[[Agent, Any], Any]
+                      ) -> Callable[[list[Agent]], list] | None:
+        """A sensor feature of many agents from the world's `sensor_table`, if it has one
+        (`one` reads it for one agent, as a check the first time)."""
+        table_of = getattr(self.env, "sensor_table", None)
+        if table_of is None or decl.sensor is None or any(
+                isinstance(a.value, m.Ident) for a in decl.sensor.args):
+            return None
+        args = tuple(to_si(a.value.value, a.value.unit) if isinstance(a.value, m.Quantity)
+                     else str(a.value) for a in decl.sensor.args)
+        table = table_of(decl.sensor.name, args)
+        if table is None:
+            return None
+        categorical = decl.type.kind == "categorical"
+        unit = decl.type.unit
+        scale = UNITS[unit][1] if unit in UNITS else None
+        checked: set[str] = set()  # agents whose reading `one` has checked
+
+        def read_many(agents: list[Agent]) -> list:
+            for a in agents:
+                if a.name not in checked:
+                    one(a, None)  # raises what reading it alone raises
+                    checked.add(a.name)
+            t = table()
+            if categorical:
+                return [str(r).lower() if isinstance(r, bool) else str(r)
+                        for r in (t[a.name] for a in agents)]
+            if scale is not None:
+                return [float(t[a.name]) / scale for a in agents]
+            return [float(t[a.name]) for a in agents]
+
+        return read_many
+
+    def _aggregate_many(self, src: m.Aggregate) -> Callable[[list[Agent]], list]:
+        """An all/any/count feature of many controllers: the condition over the columns of
+        all their subordinates at once, by subordinate kind."""
+        index = self.program.index
+        op = src.op
+        preds: dict[str, Any] = {}
+
+        def pred_for(sub_kind: str):
+            p = preds.get(sub_kind)
+            if p is None:
+                keys, test = compile_condition_many(
+                    src.condition,
+                    lambda n, k=sub_kind: index.feature_info(k, n) or BUILTIN_FEATURE_INFO.get(n),
+                    lambda r: r.name)
+                p = preds[sub_kind] = ([(k, self.getter_many(sub_kind, k)) for k in keys], test)
+            return p
+
+        # A condition on done, failed and counter alone reads every kind the same way.
+        builtin = all(r.name in m.BUILTIN_FEATURES for r in _condition_refs(src.condition))
+
+        def aggregate_many(agents: list[Agent]) -> list:
+            subs = [s for a in agents for s in a.subs.values()]
+            kinds = {s.kind for s in subs} if not builtin else {subs[0].kind} if subs else set()
+            if len(kinds) == 1:
+                cols, test = pred_for(next(iter(kinds)))
+                results = test({k: get(subs) for k, get in cols}, len(subs))
+            else:
+                results = [False] * len(subs)
+                for kind in sorted(kinds):
+                    where = [i for i, s in enumerate(subs) if s.kind == kind]
+                    mine = [subs[i] for i in where]
+                    cols, test = pred_for(kind)
+                    for i, r in zip(where, test({k: get(mine) for k, get in cols}, len(mine))):
+                        results[i] = r
+            k = len(agents[0].subs) if agents else 0
+            if all(len(a.subs) == k for a in agents):
+                parts = list(zip(*[iter(results)] * k)) if k else [()] * len(agents)
+            else:
+                ends = list(accumulate(len(a.subs) for a in agents))
+                parts = [results[e - len(a.subs):e] for a, e in zip(agents, ends)]
+            if op == "all":
+                return ["true" if all(p) else "false" for p in parts]
+            if op == "any":
+                return ["true" if any(p) else "false" for p in parts]
+            return [float(sum(p)) for p in parts]
+
+        return aggregate_many
 
     def _compile_getter(self, kind: str, name: str) -> Callable[[Agent, Any], Any]:
         if name in ("done", "failed"):

@@ -63,6 +63,7 @@ class Trainer:
     def start(self) -> None:
         """(Re)start the team: the trained agent from Start, the others as the spec says."""
         team = self.team
+        team.actions.clear()  # a restarted team sends every action anew (sticky worlds)
         for a in team.agents.values():
             a.current = None
             a.dummy = None

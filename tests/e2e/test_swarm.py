@@ -74,8 +74,17 @@ def test_run_measures_the_swarm_with_a_library_from_the_logs(tmp_path):
     assert json.loads(r.stdout)["episodes"][0]["metrics"]["box_distance_mean"] < 0.05
 
 
+def _states(inst):
+    """An instance's state, counter, flags and features, and its children's, nested."""
+    if not hasattr(inst, "state"):
+        return getattr(inst, "behavior", None)
+    return (inst.behavior, inst.state, inst.counter, inst.done, inst.failed, inst.last_features,
+            sorted((k, _states(c)) for k, c in inst.children.items()))
+
+
 def _run_ticks(library, squads: int, ticks: int, batched: bool):
-    """Per tick: every robot's action; then ground truth and metrics (one swarm episode)."""
+    """Per tick: every robot's action; then ground truth, metrics, the last scans and every
+    member's automata at every tick (one swarm episode)."""
     from hitab_cli.resources import project_path
     from hitab_cli.session.episodes import make_team_world, prepare
     from hitab_cli.spec.check import load_checked
@@ -85,15 +94,18 @@ def _run_ticks(library, squads: int, ticks: int, batched: bool):
     team, world = make_team_world(setup, 5)
     world.batched = batched
     team.reference = not batched
+    team.batched = batched
     team.start()
-    trace = []
+    assert team.uses_waves is batched
+    trace, states = [], []
     for _ in range(ticks):
         team.tick()
         world.tick()
         trace.append(sorted((k, a, tuple(sorted(v.items()))) for k, (a, v) in
                             team.actions.items()))
+        states.append([(name, _states(a.current)) for name, a in team.agents.items()])
     scans = {rid: world.scan(rid)["ranges"].tolist() for rid in world._pioneers}
-    return trace, world.truth(), world.metrics(), scans
+    return trace, world.truth(), world.metrics(), scans, states
 
 
 def test_the_batched_path_gives_exactly_the_reference_results(tmp_path):
@@ -107,6 +119,8 @@ def test_the_batched_path_gives_exactly_the_reference_results(tmp_path):
     assert fast[2] == plain[2]
     assert fast[3] == plain[3]          # the last scans, ray by ray
     assert fast[2]["box_distance_mean"] > 0.2   # they did push
+    # and both paths took every step of every member's automata the same way
+    assert fast[4] == plain[4]
 
 
 def test_training_on_a_chosen_squad_copy_and_refusing_one_that_is_not_there(tmp_path):

@@ -361,3 +361,30 @@ def test_sticky_actions_are_sent_when_they_change_and_after_a_start(tmp_path):
     for _ in range(3):
         plain_team.tick()
     assert [a for _, a, _ in plain_team.env.acts] == ["walk"] * 3
+
+
+def test_a_sticky_world_gets_a_continuous_behavior_entered_again_once_and_a_oneshot_each_time(
+        tmp_path):
+    from hitab_cli.hfa.runtime import Team
+    from tests.hfa.fakes import CheckedEnv
+
+    plain_team, _ = team_from(tmp_path, ROBOT + """
+automaton A for Bot {
+  features counter
+  states Walk, Kick, IncrementCounter
+  from Start -> Kick
+  from Kick -> IncrementCounter
+  from IncrementCounter { when counter >= 2 -> Walk  else -> Kick }
+  from Walk -> IncrementCounter
+}
+team { robot r: Bot runs A }
+""")
+    env = CheckedEnv()
+    team = Team(plain_team.program, env)
+    team.start()
+    for _ in range(9):
+        team.tick()
+    # Kick, count, Kick, count, Walk, count, Walk, count, Walk: nothing acts between them
+    # (counting does not), so only the one-shot kick is sent each time it is entered
+    assert [a for _, a, _ in env.acts] == ["kick", "kick", "walk"]
+    assert team.agents["r"].current.state == "Walk"

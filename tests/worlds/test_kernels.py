@@ -62,15 +62,21 @@ def reference_rows(origins, headings, angles, max_range, edges, circles, owners=
 
 
 def assert_casts(origins, headings, angles, max_range, edges, circles, owners=None,
-                 edge_owners=None, circle_owners=None, reaches=(), python=False) -> np.ndarray:
+                 edge_owners=None, circle_owners=None, reaches=(), python=False,
+                 extents=None) -> np.ndarray:
     """kernels.cast_many as laser.cast_geometry per laser, bit for bit, at full range and at
-    each cut radius in `reaches` (as cast_geometry to that range); returns the full-range
-    ranges."""
+    each cut radius in `reaches` (as cast_geometry to that range), also given the shapes'
+    `extents`; returns the full-range ranges."""
     args = (origins, headings, angles, max_range, edges, circles, owners, edge_owners,
             circle_owners)
     want = reference_rows(*args)
     got = kernels.cast_many(*args)
     assert_same_bits(got, want, "full range")
+    if extents is not None:
+        assert_same_bits(kernels.cast_many(*args, extents=extents), want, "given extents")
+        for reach in reaches:
+            assert_same_bits(kernels.cast_many(*args, reach=reach, extents=extents),
+                             kernels.cast_many(*args, reach=reach), "given extents, cut")
     if python:
         assert_same_bits(kernels.cast_many_py(*args), want, "plain Python")
     for reach in reaches:
@@ -161,7 +167,8 @@ def test_world_casts_bit_for_bit(world_frames):
     hits = 0
     for o, h, own, g, _, p in world_frames:
         ref = assert_casts(o, h, RAYS, p["laser.range"], g["edges"], g["circles"], own,
-                           g["edge_owner"], g["circle_owner"], reaches=(2.3, 1.0))
+                           g["edge_owner"], g["circle_owner"], reaches=(2.3, 1.0),
+                           extents=g["extents"])
         hits += int(np.isfinite(ref).sum())
     assert hits > 0.5 * sum(len(f[0]) for f in world_frames) * 181
 
@@ -188,6 +195,47 @@ def test_world_casts_at_max_range_8_and_beyond(world_frames):
     for max_range in (3.0, 20.0, np.inf):
         assert_casts(o, h, RAYS, max_range, g["edges"], g["circles"], own, g["edge_owner"],
                      g["circle_owner"], reaches=(2.3, 50.0))
+
+
+def numpy_polygon_edges(poses, local):
+    """The edges of polygon `local` on bodies at `poses`, by numpy broadcasting."""
+    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+    x = poses[:, :1] + local[None, :, 0] * c - local[None, :, 1] * s
+    y = poses[:, 1:2] + local[None, :, 0] * s + local[None, :, 1] * c
+    x1, y1 = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
+    return np.stack((x, y, x1, y1), axis=-1).reshape(-1, 4)
+
+
+@pytest.mark.parametrize("fill", [kernels.polygon_edges, kernels.polygon_edges_py])
+def test_polygon_edges_as_numpy_broadcasting(fill):
+    rng = np.random.default_rng(8)
+    for n, nv in ((0, 4), (1, 3), (50, 4), (7, 6)):
+        poses = np.column_stack((rng.uniform(-30, 30, (n, 2)), rng.uniform(-10, 10, n)))
+        local = rng.uniform(-1, 1, (nv, 2))
+        out = np.full((3 + n * nv + 2, 4), np.nan)
+        assert fill(poses, local, out, 3) == 3 + n * nv
+        assert_same_bits(out[3:3 + n * nv], numpy_polygon_edges(poses, local), "edges")
+        assert np.isnan(out[:3]).all() and np.isnan(out[3 + n * nv:]).all()
+    with pytest.raises(ValueError, match="do not fit"):
+        fill(np.zeros((2, 3)), np.zeros((4, 2)), np.zeros((7, 4)), 0)
+
+
+def test_world_geometry_is_its_bodies_polygons_and_extents():
+    world = squad_world(4, 3)
+    for tick in range(20):
+        drive(world, tick)
+        world.tick()
+    g, plan = world._all_geometry(), world._geometry_plan
+    walls = world._wall_edges
+    boxes = numpy_polygon_edges(world._poses_of("boxes", plan["boxes"]), plan["box_local"])
+    pioneers = numpy_polygon_edges(world._poses_of("pioneers", plan["pioneers"]),
+                                   plan["pioneer_local"])
+    assert_same_bits(g["edges"], np.concatenate((walls, boxes, pioneers)), "edges")
+    for got, want in zip(g["extents"], kernels.shape_extents(g["edges"], g["circles"])):
+        assert_same_bits(got, want, "extents")
+    with pytest.raises(ValueError, match="extents of"):
+        kernels.cast_many([[0.0, 0.0]], [0.0], RAYS, 8.0, g["edges"], g["circles"],
+                          extents=tuple(a[1:] for a in g["extents"]))
 
 
 def test_lasers_on_cell_borders_and_shapes_on_the_cull_radius():

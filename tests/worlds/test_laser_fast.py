@@ -106,6 +106,32 @@ def test_cut_unsettled_marks_far_rays_that_could_matter():
     assert laser.cut_unsettled(ranges, low, 1.8).tolist() == [True, False, False, False, True]
 
 
+@pytest.mark.parametrize("noisy_cut", [kernels.noisy_cut, kernels.noisy_cut_py])
+def test_noisy_cut_is_with_noise_and_cut_unsettled_bit_for_bit(noisy_cut):
+    rng = np.random.default_rng(5)
+    for trial in range(40):
+        n, rays = int(rng.integers(1, 8)), int(rng.integers(1, 40))
+        cut, line_range = float(rng.uniform(0.5, 3.0)), float(rng.uniform(0.3, 2.5))
+        ranges = rng.uniform(0.0, cut, (n, rays))
+        ranges[rng.random((n, rays)) < 0.3] = np.inf
+        noise = rng.normal(0.0, [0.01, 0.3, 2.0][trial % 3], (n, rays))
+        # Sums of exactly zero (of either sign), negative sums and non-finite values.
+        ranges[rng.random((n, rays)) < 0.05] = 0.0
+        ranges[rng.random((n, rays)) < 0.05] = -0.0
+        zero = rng.random((n, rays)) < 0.05
+        noise[zero] = -ranges[zero]
+        noise[rng.random((n, rays)) < 0.03] = -0.0
+        noise[rng.random((n, rays)) < 0.01] = np.nan
+        ranges[rng.random((n, rays)) < 0.01] = np.nan
+        with np.errstate(invalid="ignore"):      # inf + nan
+            got, unsettled = noisy_cut(ranges, noise, cut, line_range)
+            want = laser.with_noise(ranges, noise)
+        assert same_bits(got, want)
+        assert unsettled.tolist() == laser.cut_unsettled(want, cut + noise, line_range).tolist()
+    with pytest.raises(ValueError, match="same shape"):
+        noisy_cut(np.zeros((2, 3)), np.zeros(3), 2.0, 1.0)
+
+
 def settled_lines_match(angles, origin, heading, edges, circles, cut, line_range, noise,
                         threshold):
     """Extract lines from a scan cast to `cut` (as the world casts it) and from its full
@@ -207,9 +233,14 @@ def test_batched_scans_cast_to_a_cut_equal_the_reference(monkeypatch, params, pa
     for name, value in patch.items():
         monkeypatch.setattr(sim, name, value)
     unsettled = []
-    check = laser.cut_unsettled
-    monkeypatch.setattr(laser, "cut_unsettled",
-                        lambda *a: unsettled.append(int(check(*a).sum())) or check(*a))
+    check = kernels.noisy_cut
+
+    def counted(*args):
+        out = check(*args)
+        unsettled.append(int(out[1].sum()))
+        return out
+
+    monkeypatch.setattr(kernels, "noisy_cut", counted)
     fast, ref = swarm_pair(5, **params)
     lineless = []
     for tick in range(60):
@@ -229,11 +260,13 @@ def test_batched_scans_cast_to_a_cut_equal_the_reference(monkeypatch, params, pa
 def test_a_cut_that_ignored_unsettled_scans_would_be_caught(monkeypatch):
     # The comparison above can fail: with the unsettled scans taken as settled, a cut inside
     # line_range gives other features than the reference's.
-    def all_settled(ranges, low, line_range):
-        return np.zeros(len(ranges), dtype=bool)
+    noisy_cut = kernels.noisy_cut
+
+    def all_settled(ranges, noise, cut, line_range):
+        return noisy_cut(ranges, noise, cut, line_range)[0], np.zeros(len(ranges), dtype=bool)
 
     monkeypatch.setattr(sim, "CUT_MARGIN", -1.2)
-    monkeypatch.setattr(laser, "cut_unsettled", all_settled)
+    monkeypatch.setattr(kernels, "noisy_cut", all_settled)
     fast, ref = swarm_pair(3)
     for _ in range(30):
         push_tick(fast)

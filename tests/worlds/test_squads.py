@@ -69,6 +69,29 @@ def test_metrics_count_squads_and_success_needs_the_share():
     assert [p["success"] for p in w.squad_metrics()] == [False] * 3
 
 
+def test_reading_bodies_one_by_one_gives_the_same_episode(monkeypatch):
+    # The batch read of every body (and the lane metrics over it) against bodies read one by
+    # one and lanes counted one by one: the same trajectories and metrics, bit for bit.
+    from hitab_cli.worlds.boxpush import sim
+
+    def run() -> list:
+        w = world(4, **{"physics_rate": 20.0})
+        out = []
+        for tick in range(40):
+            for n, r in enumerate(w.robots):
+                if (n + tick // 8) % 4 == 0:
+                    w.act(r, "stop", {})
+                else:
+                    w.act(r, "drive", {"speed": 0.2 + 0.1 * ((n + tick // 5) % 3)})
+            w.tick()
+            out.append((repr(w.truth()), repr(w.squad_metrics()), repr(w.metrics())))
+        return out
+
+    batched = run()
+    monkeypatch.setattr(sim, "_batch", None)
+    assert run() == batched
+
+
 def test_odometry_measures_travel_along_the_starting_heading():
     w = world(2)
     factor = w.robots["l2"]["factor"]

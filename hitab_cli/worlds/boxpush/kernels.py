@@ -7,6 +7,11 @@ lasers are cast again with `laser.cast_geometry`). Shapes are bucketed by centre
 uniform grid, so a laser only visits the cells within its cull radius, and small shapes are
 only cast against the rays near their bearings.
 
+`noisy_cut` adds the range noise to scans cast to a cut radius and tells which of them might
+give other lines than their full casts, bit for bit as `laser.with_noise` and
+`laser.cut_unsettled` do, in one pass. `polygon_edges` gives the edges of the world's
+moving polygons (boxes, Pioneers) for all bodies at once.
+
 `extract_many` runs the algorithm of `laser.extract_lines` on every scan in one call, except
 that each sum (the centroids, the scatter sums that numpy sends through BLAS) is a plain loop
 in index order, and the fit's direction and the end-to-end distances come from sqrt alone
@@ -16,10 +21,10 @@ every machine (the line angles use libm's atan2, as `laser` does). They agree wi
 tie within that rounding can go the other way.
 
 The kernels are compiled with numba when it can be imported (`compiled`), else they run as
-plain Python with the same results. `cast_many_py` and `extract_many_py` always run the plain
-Python twins of the kernels (copies of the plain functions that call each other, where a
-kernel's `.py_func` would call the compiled helpers). Importing this module imports numba;
-`warm_up()` compiles (or loads from the on-disk cache) every kernel.
+plain Python with the same results. `cast_many_py`, `noisy_cut_py` and `extract_many_py`
+always run the plain Python twins of the kernels (copies of the plain functions that call
+each other, where a kernel's `.py_func` would call the compiled helpers). Importing this
+module imports numba; `warm_up()` compiles (or loads from the on-disk cache) every kernel.
 """
 
 from __future__ import annotations
@@ -263,7 +268,7 @@ def _cast_pairs(origins, headings, angles, windows, edges, circles, centre_x, ce
 def _cast_rays(origins, edges, circles, pairs, slot, cos_t, sin_t, limit):
     """The ranges of every (laser, ray) of the windows of `pairs`: `cast_geometry`'s
     arithmetic per ray and shape (ray directions `cos_t[slot]`, `sin_t[slot]`), the least
-    hit, inf where none is within `limit`."""
+    hit, inf where none is within `limit`; and which lasers have a zero range."""
     n, n_rays = slot.shape
     n_edges = edges.shape[0]
     best = np.full((n, n_rays), np.inf)
@@ -298,11 +303,14 @@ def _cast_rays(origins, edges, circles, pairs, slot, cos_t, sin_t, limit):
                     dist = near if near >= 0.0 else b + root
                     if dist >= 0.0 and dist < best[i, r]:
                         best[i, r] = dist
+    zero = np.zeros(n, dtype=np.bool_)
     for i in range(n):
         for r in range(n_rays):
             if not best[i, r] <= limit:
                 best[i, r] = np.inf
-    return best
+            elif best[i, r] == 0.0:
+                zero[i] = True
+    return best, zero
 
 
 #: Shapes whose half-extent (m) is at least this are never culled (the cull margin below
@@ -376,8 +384,21 @@ def _grid(cx, cy, radius):
     return start, items, x0, y0, cell, nx, ny, search, big[:n_big]
 
 
+def shape_extents(edges, circles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each shape's centre x, y and half-extent (edges, then circles), which `cast_many`
+    culls by: a caller that keeps them for shapes that do not move passes them as `extents`
+    (pieces of them concatenated in the shapes' order are the same, element by element)."""
+    edges = np.asarray(edges, dtype=float).reshape(-1, 4)
+    circles = np.asarray(circles, dtype=float).reshape(-1, 3)
+    cx = np.concatenate(((edges[:, 0] + edges[:, 2]) / 2, circles[:, 0]))
+    cy = np.concatenate(((edges[:, 1] + edges[:, 3]) / 2, circles[:, 1]))
+    extent = np.concatenate((np.hypot(edges[:, 2] - edges[:, 0], edges[:, 3] - edges[:, 1]) / 2,
+                             np.abs(circles[:, 2])))
+    return cx, cy, extent
+
+
 def _cast(kernels, origins, headings, angles, max_range, edges, circles, owners, edge_owners,
-          circle_owners, reach) -> np.ndarray:
+          circle_owners, reach, extents) -> np.ndarray:
     origins = np.ascontiguousarray(np.asarray(origins, dtype=float).reshape(-1, 2))
     headings = np.ascontiguousarray(np.asarray(headings, dtype=float).reshape(-1))
     angles = np.ascontiguousarray(np.asarray(angles, dtype=float).reshape(-1))
@@ -393,11 +414,12 @@ def _cast(kernels, origins, headings, angles, max_range, edges, circles, owners,
     limit = max_range if reach is None or not reach < max_range else reach
     limit = float(limit)
     # Shapes whose centre is beyond their cull radius of a laser are left out for it.
-    centres = np.concatenate(((edges[:, :2] + edges[:, 2:]) / 2, circles[:, :2]))
-    extent = np.concatenate((np.hypot(edges[:, 2] - edges[:, 0], edges[:, 3] - edges[:, 1]) / 2,
-                             np.abs(circles[:, 2])))
+    cx, cy, extent = shape_extents(edges, circles) if extents is None else extents
+    if not len(cx) == len(cy) == len(extent) == len(shape_owner):
+        raise ValueError(f"extents of {len(extent)} shapes for {len(shape_owner)} shapes")
+    cx, cy = np.ascontiguousarray(cx, dtype=float), np.ascontiguousarray(cy, dtype=float)
+    extent = np.ascontiguousarray(extent, dtype=float)
     radius = _cull_radius(extent, limit)
-    cx, cy = np.ascontiguousarray(centres[:, 0]), np.ascontiguousarray(centres[:, 1])
     start, items, gx0, gy0, cell, nx, ny, search, big = kernels[2](cx, cy, radius)
     windows = n_rays > 1 and bool(np.all(np.isfinite(angles))) \
         and bool(np.all(angles[1:] > angles[:-1]))
@@ -406,10 +428,10 @@ def _cast(kernels, origins, headings, angles, max_range, edges, circles, owners,
                                 ny, search, big, own, shape_owner)
     # The ray directions of laser.cast_geometry (np.cos, np.sin of heading + bearing), only
     # for the rays some window covers.
-    best = kernels[1](origins, edges, circles, pairs, slot, np.cos(t), np.sin(t), limit)
+    best, zero = kernels[1](origins, edges, circles, pairs, slot, np.cos(t), np.sin(t), limit)
     # A zero range's sign depends on the order of the minimum (two shapes through the
     # laser): those lasers are cast again the reference way.
-    for i in np.flatnonzero((best == 0.0).any(axis=1)):
+    for i in np.flatnonzero(zero):
         if own[i] >= 0:
             ke, kc = shape_owner[:n_edges] != own[i], shape_owner[n_edges:] != own[i]
         else:
@@ -420,7 +442,8 @@ def _cast(kernels, origins, headings, angles, max_range, edges, circles, owners,
 
 
 def cast_many(origins, headings, angles, max_range: float, edges, circles, owners=None,
-              edge_owners=None, circle_owners=None, reach: float | None = None) -> np.ndarray:
+              edge_owners=None, circle_owners=None, reach: float | None = None,
+              extents=None) -> np.ndarray:
     """The scans of many lasers at once: an (n_lasers, n_rays) array of ranges, inf where
     nothing is hit within `max_range`, row i bit for bit `laser.cast_geometry(origins[i],
     headings[i], angles, max_range, ...)` on the edges and circles laser i sees: all but
@@ -429,10 +452,115 @@ def cast_many(origins, headings, angles, max_range: float, edges, circles, owner
 
     With `reach` (a cut radius) below `max_range`, only hits within `reach` are looked for:
     the result is the same with `max_range=reach`, so every ray that hits something within
-    `reach` has its full-range value, and the others are inf.
+    `reach` has its full-range value, and the others are inf. `extents`, if given, must be
+    `shape_extents(edges, circles)`.
     """
     return _cast((_cast_pairs, _cast_rays, _grid), origins, headings, angles, max_range,
-                 edges, circles, owners, edge_owners, circle_owners, reach)
+                 edges, circles, owners, edge_owners, circle_owners, reach, extents)
+
+
+# ----- the world's polygons ---------------------------------------------------------------
+
+
+@_kernel
+def _polygon_edges(pose, c, s, local, out, at):
+    """Into out[at:], body by body, the edges of the polygon with corners `local` on each body
+    at `pose` (x, y, angle; `c`, `s` the angle's cos and sin)."""
+    nv = local.shape[0]
+    for i in range(pose.shape[0]):
+        x, y, ci, si = pose[i, 0], pose[i, 1], c[i], s[i]
+        for j in range(nv):
+            k = j + 1 if j + 1 < nv else 0
+            row = at + i * nv + j
+            out[row, 0] = x + local[j, 0] * ci - local[j, 1] * si
+            out[row, 1] = y + local[j, 0] * si + local[j, 1] * ci
+            out[row, 2] = x + local[k, 0] * ci - local[k, 1] * si
+            out[row, 3] = y + local[k, 0] * si + local[k, 1] * ci
+    return at + pose.shape[0] * nv
+
+
+def _polygons(kernel, poses, local, out, at: int) -> int:
+    poses = np.ascontiguousarray(np.asarray(poses, dtype=float).reshape(-1, 3))
+    local = np.ascontiguousarray(np.asarray(local, dtype=float).reshape(-1, 2))
+    end = at + len(poses) * len(local)
+    if out.dtype != np.float64 or out.ndim != 2 or out.shape[1] != 4 \
+            or not 0 <= at <= end <= len(out):
+        raise ValueError(f"{len(poses)} polygons of {len(local)} corners do not fit from row "
+                         f"{at} of a {out.dtype} array of shape {out.shape}")
+    # The angles' cos and sin as numpy gives them for all bodies at once.
+    angle = poses[:, 2]
+    return int(kernel(poses, np.cos(angle), np.sin(angle), local, out, int(at)))
+
+
+def polygon_edges(poses, local, out: np.ndarray, at: int = 0) -> int:
+    """The edges (x0, y0, x1, y1) of a polygon with corners `local` (body frame, in order)
+    on every body at `poses` (rows x, y, angle), written body by body into `out` (an (n, 4)
+    float array) from row `at`, each edge from a corner to the next; returns the row after
+    the last. Corner (lx, ly) is at (x + lx * c - ly * s, y + lx * s + ly * c), c and s
+    being np.cos and np.sin of the angle: the operations numpy broadcasting does, element by
+    element."""
+    return _polygons(_polygon_edges, poses, local, out, at)
+
+
+# ----- noise and the cut ------------------------------------------------------------------
+
+
+@_kernel
+def _noisy_cut(ranges, noise, cut, line_range):
+    """`laser.with_noise(ranges, noise)` and `laser.cut_unsettled` of the result (each ray's
+    least range beyond the cut being `cut + noise`), scan by scan; and which scans have a
+    noisy range neither above nor below zero (a zero, whose sign is np.maximum's to choose,
+    or NaN), which are noised again with numpy."""
+    n, n_rays = ranges.shape
+    out = np.empty((n, n_rays))
+    unsettled = np.zeros(n, dtype=np.bool_)
+    redo = np.zeros(n, dtype=np.bool_)
+    for s in range(n):
+        first, last = n_rays, -1
+        for k in range(n_rays):
+            v = ranges[s, k]
+            if math.isfinite(v):
+                v = v + noise[s, k]
+                if v < 0.0:
+                    v = 0.0
+                elif not v > 0.0:
+                    redo[s] = True
+            else:
+                v = np.inf
+            out[s, k] = v
+            if v <= line_range:
+                if first == n_rays:
+                    first = k
+                last = k
+        # A ray beyond the cut that lies between the scan's first and last point, or that
+        # noise could bring within line_range, might change its lines.
+        for k in range(n_rays):
+            if math.isinf(out[s, k]) and (first <= k <= last or cut + noise[s, k] <= line_range):
+                unsettled[s] = True
+                break
+    return out, unsettled, redo
+
+
+def _noisy(kernel, ranges, noise, cut: float, line_range: float
+           ) -> tuple[np.ndarray, np.ndarray]:
+    ranges = np.ascontiguousarray(np.asarray(ranges, dtype=float))
+    noise = np.ascontiguousarray(np.asarray(noise, dtype=float))
+    if ranges.ndim != 2 or noise.shape != ranges.shape:
+        raise ValueError(f"ranges of shape {ranges.shape} need (scans, rays) noise of the same "
+                         f"shape, not {noise.shape}")
+    out, unsettled, redo = kernel(ranges, noise, float(cut), float(line_range))
+    rows = np.flatnonzero(redo)
+    if len(rows):
+        out[rows] = laser.with_noise(ranges[rows], noise[rows])
+    return out, unsettled
+
+
+def noisy_cut(ranges, noise, cut: float, line_range: float) -> tuple[np.ndarray, np.ndarray]:
+    """Scans cast to cut radius `cut` (rows of `ranges`, as `cast_many` with `reach=cut`)
+    with `noise` added, and which of them are unsettled: bit for bit
+    `laser.with_noise(ranges, noise)` and `laser.cut_unsettled` of that with `cut + noise`,
+    in one pass."""
+    return _noisy(_noisy_cut, ranges, noise, cut, line_range)
 
 
 # ----- line extraction --------------------------------------------------------------------
@@ -795,11 +923,23 @@ _PY = _twins()
 
 
 def cast_many_py(origins, headings, angles, max_range: float, edges, circles, owners=None,
-                 edge_owners=None, circle_owners=None, reach: float | None = None
-                 ) -> np.ndarray:
+                 edge_owners=None, circle_owners=None, reach: float | None = None,
+                 extents=None) -> np.ndarray:
     """`cast_many` with its kernel run as plain Python (slow; same results)."""
     return _cast((_PY["_cast_pairs"], _PY["_cast_rays"], _PY["_grid"]), origins, headings,
-                 angles, max_range, edges, circles, owners, edge_owners, circle_owners, reach)
+                 angles, max_range, edges, circles, owners, edge_owners, circle_owners, reach,
+                 extents)
+
+
+def polygon_edges_py(poses, local, out, at: int = 0) -> int:
+    """`polygon_edges` with its kernel run as plain Python (slow; same results)."""
+    return _polygons(_PY["_polygon_edges"], poses, local, out, at)
+
+
+def noisy_cut_py(ranges, noise, cut: float, line_range: float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """`noisy_cut` with its kernel run as plain Python (slow; same results)."""
+    return _noisy(_PY["_noisy_cut"], ranges, noise, cut, line_range)
 
 
 def extract_arrays_py(angles, ranges, line_range: float, threshold: float = 0.04
@@ -820,4 +960,6 @@ def warm_up() -> None:
     edges = np.array([[1.0, -1.0, 1.0, 1.0], [-50.0, 3.0, 50.0, 3.0]])
     circles = np.array([[0.5, 0.5, 0.1]])
     ranges = cast_many([[0.0, 0.0]], [0.0], angles, 8.0, edges, circles, [1], [-1, -1], [1])
+    ranges, _ = noisy_cut(ranges, np.zeros_like(ranges), 2.3, 1.8)
+    polygon_edges([[0.0, 0.0, 0.5]], [[0.1, 0.1], [-0.1, 0.1], [0.0, -0.1]], np.empty((3, 4)))
     extract_arrays(angles, ranges, 1.8)

@@ -6,8 +6,8 @@ fast paths are the compiled kernels of `kernels`: `kernels.cast_many` casts many
 once, bit for bit as `cast_geometry` per laser, and `kernels.extract_many` runs the
 split-and-merge of `extract_lines` on many scans (to rounding); the tests hold the kernels
 to these two. The world also takes from here the line and scan constants, `ray_angles`,
-the range noise, `cut_unsettled` (for scans cast to a cut radius), `box_line` and
-`fallback_distance`.
+the range noise, `box_line` and `fallback_distance`; `with_noise` and `cut_unsettled` (for
+scans cast to a cut radius) state what `kernels.noisy_cut` does in one pass, bit for bit.
 
 Line extraction works in the sensor frame: x ahead, y to the left, origin at the laser.
 A line's `angle` is measured from the sensor's lateral (y) axis, positive when its left end

@@ -175,6 +175,9 @@ class BoxPushWorld(World):
     #: An action goes on until the robot's next `act` or `idle` (so the runtime need not
     #: resend an unchanged one).
     sticky_actions = True
+    #: An action takes effect only when the world ticks, so no reading within a control tick
+    #: sees it (the runtime may then tick the team's members in any order within a tick).
+    deferred_actions = True
 
     def __init__(self, params: dict[str, Any], agents: list[AgentSlot]) -> None:
         super().__init__(params, agents)
@@ -336,6 +339,34 @@ class BoxPushWorld(World):
         self._body_buffer = _batch.Buffer() if _batch is not None else None
         self._pioneers = [rid for rid, r in self.robots.items() if r["slot"].kind == "Pioneer"]
         self._pioneer_row = {rid: i for i, rid in enumerate(self._pioneers)}
+        self._pioneer_bodies = [self.robots[a]["body"] for a in self._pioneers]
+        self._pioneer_groups = np.array([self.robots[a]["group"] for a in self._pioneers],
+                                        dtype=np.int64)
+        self._tables: dict[str, tuple[int, Mapping[str, Any]]] = {}   # see `_tabled`
+        # Per robot (row `index`, in `robots` order): the commanded speed, whether its control
+        # body was last set still, its control body's chipmunk handle, its starting pose for
+        # odometry; and the robots that drive (`_drive_plan`, made again after an action).
+        self._robot_list = list(self.robots.values())
+        self._robot_bodies = [r["body"] for r in self._robot_list]
+        self._speeds = np.zeros(len(self._robot_list))
+        self._still = np.zeros(len(self._robot_list), dtype=bool)
+        self._control_handles = np.empty(len(self._robot_list), dtype=object)
+        for i, r in enumerate(self._robot_list):
+            r["index"] = i
+            if _cp is not None:
+                self._control_handles[i] = r["control"]._body
+        self._odometry_start = np.array([r["odometry"] for r in self._robot_list],
+                                        dtype=float).reshape(-1, 4).T
+        self._drive: dict[str, Any] | None = None
+        self._drive_last: dict[str, Any] | None = None
+        # Per lane: the box's largest |angle| so far, whether the push has started, and the
+        # ticks pushed and pushed aligned (see `tick`).
+        self._box_bodies = [lane["box"] for lane in self.lanes]
+        self._lane_start_y = np.array([lane["start"][1] for lane in self.lanes])
+        self._max_angle = np.array([abs(_box_angle_deg(b)) for b in self._box_bodies])
+        self._pushing = np.zeros(len(self.lanes), dtype=bool)
+        self._push_ticks = np.zeros(len(self.lanes), dtype=np.int64)
+        self._aligned_ticks = np.zeros(len(self.lanes), dtype=np.int64)
 
     def _lay_out_squad(self, k: int, slots: list[AgentSlot], group: int, mu_contact: float) -> int:
         """Add squad `k`'s box and robots to the space; returns the last collision group used."""
@@ -375,9 +406,7 @@ class BoxPushWorld(World):
             space.add(joint)
         start = (float(box.position.x), float(box.position.y))
         lane = {"squad": k, "box": box, "shape": box_shape, "start": start,
-                "far": oy + p["room.length"], "robots": [],
-                "max_angle": abs(_box_angle_deg(box)), "pushing": False, "push_ticks": 0,
-                "aligned_ticks": 0}
+                "far": oy + p["room.length"], "robots": []}
         self.lanes.append(lane)
         back_y = oy + self._box_y0 - bd / 2   # the box's back face, before the angle offset
         bx = ox + box_dx
@@ -432,38 +461,95 @@ class BoxPushWorld(World):
     def reader(self, agent: str, sensor: str, args: tuple[str, ...] = ()) -> Callable[[], Any]:
         """`read(agent, sensor, args)` as a function of no arguments, checked once here (the
         runtime keeps one per agent and sensor; it stays valid across resets)."""
-        slot = self._agent(agent)
-        sensors = CATALOG.kinds[slot.kind].sensors
-        if sensor not in sensors:
-            raise WorldError(f"{slot.kind} {agent!r} has no sensor {sensor!r}"
-                             f"{suggest(sensor, sensors)}; sensors: {', '.join(sensors)}")
-        if args:
-            raise WorldError(f"sensor {sensor!r} takes no parameters, got {tuple(args)!r}")
+        self._agent(agent)
+        error = self._sensor_error(agent, sensor, args)
+        if error is not None:
+            raise error
         if sensor == "bump":
             return lambda: "true" if self._bumped(agent) else "false"
         if sensor == "odometry":
             return lambda: self._odometry(agent)
-        which = 0 if sensor == "laser.distance" else 1
-        return lambda: self._laser_features(agent)[which]
+        return lambda: self._laser_feature(sensor, agent)
+
+    def _sensor_error(self, agent: str, sensor: str, args: tuple) -> WorldError | None:
+        """What reading `sensor` with `args` on agent `agent` raises, if anything."""
+        slot = self._slots[agent]
+        sensors = CATALOG.kinds[slot.kind].sensors
+        if sensor not in sensors:
+            return WorldError(f"{slot.kind} {agent!r} has no sensor {sensor!r}"
+                              f"{suggest(sensor, sensors)}; sensors: {', '.join(sensors)}")
+        if args:
+            return WorldError(f"sensor {sensor!r} takes no parameters, got {tuple(args)!r}")
+        return None
+
+    def sensor_table(self, sensor: str, args: tuple = ()
+                     ) -> Callable[[], Mapping[str, Any]] | None:
+        """This tick's raw reading of `sensor` for every agent that has it, as a function of no
+        arguments that gives a read-only mapping agent name -> what `read(agent, sensor, args)`
+        gives, computed at most once per tick for all of them (the function stays valid across
+        resets); None for a sensor read agent by agent ("bump").
+
+        A sensor no agent has, or arguments, raise what `reader` raises: for the first agent
+        with the sensor, else the first agent.
+        """
+        holders = [a for a, slot in self._slots.items()
+                   if sensor in CATALOG.kinds[slot.kind].sensors]
+        first = holders[0] if holders else next(iter(self._slots), None)
+        if first is None:
+            raise WorldError(f"world 'boxpush' has no agent with sensor {sensor!r}")
+        error = self._sensor_error(first, sensor, args)
+        if error is not None:
+            raise error
+        if sensor == "bump":
+            return None
+        if sensor == "odometry":
+            return self._odometry_table
+        return partial(self._laser_table, sensor)
+
+    def _tabled(self, key: str, make: Callable[[], Mapping[str, Any]]) -> Mapping[str, Any]:
+        """`make()`, kept for the rest of the tick under `key`."""
+        if self.space is None:
+            raise WorldError("the world has not been reset yet")
+        cached = self._tables.get(key)
+        if cached is None or cached[0] != self.ticks:
+            cached = self._tables[key] = (self.ticks, make())
+        return cached[1]
+
+    def _odometry_table(self) -> Mapping[str, float]:
+        """Every robot's odometry now (see `sensor_table`)."""
+        now = self._odometry_all() if self.space is not None else None
+        if now is not None:
+            return now
+        return self._tabled("odometry", lambda: {a: self._odometry(a) for a in self.robots})
+
+    def _laser_table(self, sensor: str) -> Mapping[str, float]:
+        """Laser feature `sensor` of every Pioneer this tick (see `sensor_table`)."""
+        if self.space is None:
+            raise WorldError("the world has not been reset yet")
+        if not self.batched:
+            return self._tabled(sensor, lambda: {a: self.read(a, sensor)
+                                                 for a in self._pioneers})
+        return self._laser_batch()["features"][sensor] if self._pioneers else {}
 
     def _odometry(self, agent: str) -> float:
-        now = self._odometry_now
-        if now is None and self._read_bodies() is not None:
-            # every robot's at once, with the same operations as below, element by element
-            names = list(self.robots)
-            start = self._row_cache.get("odometry")
-            if start is None:
-                start = self._row_cache["odometry"] = np.array(
-                    [self.robots[n]["odometry"] for n in names]).T
-            xy = self._poses_of("robots", [self.robots[n]["body"] for n in names])
-            now = self._odometry_now = dict(zip(names, (
-                (xy[:, 0] - start[0]) * start[2] + (xy[:, 1] - start[1]) * start[3]).tolist()))
+        now = self._odometry_all()
         if now is not None:
             return now[agent]
         robot = self.robots[agent]
         x0, y0, c, s = robot["odometry"]
         x, y, _ = _pose(robot["body"])
         return float((x - x0) * c + (y - y0) * s)
+
+    def _odometry_all(self) -> dict[str, float] | None:
+        """Every robot's odometry now, from this step's batch read, with the same operations
+        as `_odometry` element by element (kept until the next step); None without one."""
+        now = self._odometry_now
+        if now is None and self._read_bodies() is not None:
+            start = self._odometry_start
+            xy = self._poses_of("robots", self._robot_bodies)
+            now = self._odometry_now = dict(zip(self.robots, (
+                (xy[:, 0] - start[0]) * start[2] + (xy[:, 1] - start[1]) * start[3]).tolist()))
+        return now
 
     def _bumped(self, agent: str) -> bool:
         """Whether any point of the front bumper arc is within `flockbot.bump_reach` of a shape."""
@@ -581,28 +667,30 @@ class BoxPushWorld(World):
                 "pioneer_group": np.array([r["group"] for r in pio], dtype=np.int64),
                 "flockbots": [r["body"] for r in fb],
                 "flockbot_group": np.array([r["group"] for r in fb], dtype=np.int64)}
+            # Walls and boxes are owned by no robot, each Pioneer's edges by its group; the
+            # walls' extents (`kernels.shape_extents`) are kept, as they do not move.
+            n_walls = len(self._wall_edges)
+            n_fixed = n_walls + len(g["boxes"]) * len(g["box_local"])
+            g["edge_owner"] = np.concatenate((
+                np.zeros(n_fixed, dtype=np.int64),
+                np.repeat(g["pioneer_group"], len(g["pioneer_local"]))))
+            g["n_edges"] = n_fixed + len(g["pioneers"]) * len(g["pioneer_local"])
+            g["wall_extents"] = _kernels().shape_extents(self._wall_edges, np.zeros((0, 3)))
 
-        def corners(key, local):
-            bodies = g[key]
-            if not bodies:
-                return np.zeros((0, 4))
-            pose = self._poses_of(key, bodies)
-            c, s = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]
-            x = pose[:, :1] + local[None, :, 0] * c - local[None, :, 1] * s
-            y = pose[:, 1:2] + local[None, :, 0] * s + local[None, :, 1] * c
-            x1, y1 = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
-            return np.stack((x, y, x1, y1), axis=-1).reshape(-1, 4)
-
-        box_edges = corners("boxes", g["box_local"])
-        pio_edges = corners("pioneers", g["pioneer_local"])
-        n_v = len(g["pioneer_local"])
+        kernels = _kernels()
+        n_walls = len(self._wall_edges)
+        edges = np.empty((g["n_edges"], 4))
+        edges[:n_walls] = self._wall_edges
+        at = kernels.polygon_edges(self._poses_of("boxes", g["boxes"]), g["box_local"], edges,
+                                   n_walls)
+        kernels.polygon_edges(self._poses_of("pioneers", g["pioneers"]), g["pioneer_local"],
+                              edges, at)
         circles = self._poses_of("flockbots", g["flockbots"])
         circles[:, 2] = FLOCKBOT_RADIUS
-        return {"edges": np.concatenate((self._wall_edges, box_edges, pio_edges)),
-                "edge_owner": np.concatenate((np.zeros(len(self._wall_edges) + len(box_edges),
-                                                       dtype=np.int64),
-                                              np.repeat(g["pioneer_group"], n_v))),
-                "circles": circles, "circle_owner": g["flockbot_group"]}
+        extents = tuple(np.concatenate((fixed, moved)) for fixed, moved in zip(
+            g["wall_extents"], kernels.shape_extents(edges[n_walls:], circles)))
+        return {"edges": edges, "edge_owner": g["edge_owner"], "circles": circles,
+                "circle_owner": g["flockbot_group"], "extents": extents}
 
     def _geometry(self, exclude_group: int) -> tuple[np.ndarray, np.ndarray]:
         """Edges and circles the laser of robot `exclude_group` can see: all shapes but its own."""
@@ -613,14 +701,20 @@ class BoxPushWorld(World):
     def _laser_pose(self, agent: str) -> tuple[float, float, float]:
         return _laser_origin(*_pose(self.robots[agent]["body"]))
 
-    def _laser_poses(self) -> list[tuple[float, float, float]]:
-        """`_laser_pose` of every Pioneer, in `_pioneers` order."""
+    def _laser_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """`_laser_pose` of every Pioneer, in `_pioneers` order: origins (n, 2), headings (n,)."""
         read = self._read_bodies()
         if read is None:
-            return [self._laser_pose(a) for a in self._pioneers]
-        bodies = [self.robots[a]["body"] for a in self._pioneers]
-        poses = read[self._rows_of("lasers", bodies)].tolist()
-        return [_laser_origin(x, y, h) for x, y, h in poses]
+            poses = np.array([self._laser_pose(a) for a in self._pioneers],
+                             dtype=float).reshape(-1, 3)
+            return np.ascontiguousarray(poses[:, :2]), poses[:, 2].copy()
+        x, y, h = read[self._rows_of("lasers", self._pioneer_bodies)].T
+        # `_laser_origin` for all at once: math.cos and math.sin as there, then the same
+        # products and sums element by element.
+        heads = h.tolist()
+        c = np.fromiter(map(math.cos, heads), dtype=float, count=len(heads))
+        s = np.fromiter(map(math.sin, heads), dtype=float, count=len(heads))
+        return np.stack((x + LASER_OFFSET * c, y + LASER_OFFSET * s), axis=1), h.copy()
 
     def scan(self, agent: str) -> Scan:
         """This tick's laser scan of Pioneer `agent` and the features derived from it (cached).
@@ -664,26 +758,25 @@ class BoxPushWorld(World):
         """Every Pioneer's scan of this tick, cast, noised and line-extracted in batches.
 
         Lines only use points within `laser.line_range`, so the lasers are cast up to a cut
-        radius a little beyond it; the scans that might differ (`laser.cut_unsettled`) and
-        those without a box line (the fallback distance looks up to `laser.range`) are cast
-        again in full. The others cast their full ranges, against this tick's geometry, only
-        when those are read.
+        radius a little beyond it; the scans that might differ (`laser.cut_unsettled`, told
+        with the noise by `kernels.noisy_cut`) and those without a box line (the fallback
+        distance looks up to `laser.range`) are cast again in full. The others cast their
+        full ranges, against this tick's geometry, only when those are read.
         """
         p = self.params
         ids = self._pioneers
         if not ids:
             return
-        poses = self._laser_poses()
-        origins = np.array([(x, y) for x, y, _ in poses], dtype=float)
-        headings = np.array([h for _, _, h in poses], dtype=float)
-        owners = np.array([self.robots[a]["group"] for a in ids], dtype=np.int64)
+        origins, headings = self._laser_poses()
+        owners = self._pioneer_groups
         angles = self._ray_angles()
         g = self._all_geometry()
         noise = self._noise(ids)
         full, line_range = p["laser.range"], p["laser.line_range"]
         # Far enough past line_range that noise practically never brings a far ray within it.
         cut = min(full, line_range + CUT_MARGIN + CUT_SIGMAS * p["laser.noise"])
-        ranges = laser.with_noise(self._cast(g, origins, headings, owners, angles, cut), noise)
+        ranges, unsettled = _kernels().noisy_cut(
+            self._cast(g, origins, headings, owners, angles, cut), noise, cut, line_range)
         exact = np.full(len(ids), cut >= full)
 
         def cast_in_full(rows: np.ndarray) -> None:
@@ -695,7 +788,7 @@ class BoxPushWorld(World):
             exact[rows] = True
 
         if not exact.all():
-            cast_in_full(np.flatnonzero(laser.cut_unsettled(ranges, cut + noise, line_range)))
+            cast_in_full(np.flatnonzero(unsettled))
         lines, offsets = _kernels().extract_arrays(angles, ranges, line_range,
                                                    threshold=self._line_threshold())
         first, boxed = _kernels().box_rows(lines, offsets)
@@ -704,21 +797,26 @@ class BoxPushWorld(World):
         box_angle = np.where(boxed, lines[first, 4], 0.0) if len(lines) else np.zeros(len(ids))
         for i in np.flatnonzero(~boxed).tolist():
             distance[i] = laser.fallback_distance(angles, ranges[i], full)
-        self._batch = {"ticks": self.ticks, "poses": poses, "ranges": ranges, "exact": exact,
-                       "lines": lines, "first": first, "boxed": boxed, "geometry": g,
-                       "owners": owners, "noise": noise,
-                       "features": dict(zip(ids, zip(distance.tolist(), box_angle.tolist())))}
+        self._batch = {"ticks": self.ticks, "origins": origins, "headings": headings,
+                       "ranges": ranges, "exact": exact, "lines": lines, "first": first,
+                       "boxed": boxed, "geometry": g, "owners": owners, "noise": noise,
+                       "features": {"laser.distance": dict(zip(ids, distance.tolist())),
+                                    "laser.box_angle": dict(zip(ids, box_angle.tolist()))}}
 
     def _batch_scan(self, agent: str) -> Scan:
         """The `Scan` of Pioneer `agent` from this tick's batch (`_scan_all`)."""
         b = self._laser_batch()
         i = self._pioneer_row[agent]
-        x, y, h = b["poses"][i]
+        x, y = b["origins"][i].tolist()
+        h = float(b["headings"][i])
         line = _kernels().line_of_row(b["lines"][b["first"][i]].tolist()) \
             if b["boxed"][i] else None
         later = None if b["exact"][i] else partial(
             self._full_ranges, b["geometry"], (x, y), h, b["owners"][i], b["noise"][i])
-        return self._scan_result((x, y), h, b["ranges"][i], line, *b["features"][agent], later)
+        features = b["features"]
+        return self._scan_result((x, y), h, b["ranges"][i], line,
+                                 features["laser.distance"][agent],
+                                 features["laser.box_angle"][agent], later)
 
     def _laser_batch(self) -> dict[str, Any]:
         """This tick's batch of every Pioneer's scan (made on first use)."""
@@ -728,12 +826,12 @@ class BoxPushWorld(World):
             b = self._batch
         return b
 
-    def _laser_features(self, agent: str) -> tuple[float, float]:
-        """(distance, box angle) of Pioneer `agent`'s scan this tick."""
+    def _laser_feature(self, sensor: str, agent: str) -> float:
+        """Laser feature `sensor` ("laser.distance", "laser.box_angle") of Pioneer `agent`'s
+        scan this tick."""
         if self.batched:
-            return self._laser_batch()["features"][agent]
-        scan = self.scan(agent)
-        return scan["distance"], scan["box_angle"]
+            return self._laser_batch()["features"][sensor][agent]
+        return self.scan(agent)["distance" if sensor == "laser.distance" else "box_angle"]
 
     def _cast(self, g: dict[str, np.ndarray], origins, headings, owners, angles,
               max_range: float) -> np.ndarray:
@@ -741,7 +839,7 @@ class BoxPushWorld(World):
         bit for bit `laser.cast_geometry` of each laser against the others' shapes)."""
         return _kernels().cast_many(origins, headings, angles, max_range, g["edges"],
                                     g["circles"], owners=owners, edge_owners=g["edge_owner"],
-                                    circle_owners=g["circle_owner"])
+                                    circle_owners=g["circle_owner"], extents=g.get("extents"))
 
     def _full_ranges(self, g: dict[str, np.ndarray], origin, h: float, owner: int,
                      noise: np.ndarray) -> np.ndarray:
@@ -771,11 +869,12 @@ class BoxPushWorld(World):
         cached = self._noise_cache
         if cached is None or cached[0] != self.ticks:
             rng = np.random.default_rng([self._seed_key, 0, self.ticks])
-            cached = self._noise_cache = (self.ticks, rng.standard_normal(
-                (len(self._pioneers), n)))
+            noise = rng.standard_normal((len(self._pioneers), n))
+            noise *= sigma      # the products of `standard_normal(...) * sigma`, in place
+            cached = self._noise_cache = (self.ticks, noise)
         if agents is self._pioneers:
-            return cached[1] * sigma
-        return cached[1][[self._pioneer_row[a] for a in agents]] * sigma
+            return cached[1]
+        return cached[1][[self._pioneer_row[a] for a in agents]]
 
     def _scan_result(self, origin, h: float, ranges, line, distance: float, box_angle: float,
                      later=None) -> Scan:
@@ -819,6 +918,8 @@ class BoxPushWorld(World):
             if not math.isfinite(speed):
                 raise WorldError(f"drive speed must be finite, got {speed!r}")
             robot["speed"] = speed * robot["factor"]
+        self._speeds[robot["index"]] = robot["speed"]
+        self._drive = None
         robot["action"] = action
         robot["last_act"] = (action, given, tuple(args.items()))
 
@@ -827,38 +928,36 @@ class BoxPushWorld(World):
     def tick(self) -> None:
         if self.space is None:
             raise WorldError("the world has not been reset yet")
-        robots = list(self.robots.values())
         dt = self._physics_dt
         step = self.space.step
-        moving = []
-        for r in robots:
-            if r["speed"] != 0.0 or not self.batched:
-                moving.append((r["body"], r["control"], r["speed"]))
-            elif not r.get("still"):
-                # A stopped robot's control body is set still once, not every substep.
-                r["control"].velocity = (0.0, 0.0)
-            r["still"] = r["speed"] == 0.0 and self.batched
         fast = _cp is not None and self.batched
         if fast:
             # The same chipmunk calls as `body.angle` / `control.velocity = ...`, without
             # pymunk's per-attribute Python wrappers (this loop runs per robot per substep).
             get_angle, set_velocity = _cp.cpBodyGetAngle, _cp.cpBodySetVelocity
-            handles = [(body._body, control._body, s) for body, control, s in moving]
+            drive = self._drive_plan()
             cos, sin = math.cos, math.sin
             for _ in range(self._substeps):
                 read = self._read_bodies()
                 if read is not None:
-                    row = self._body_row
-                    angles = read[[row[body] for body, _, _ in moving], 2].tolist()
-                    for h, (_, c, s) in zip(angles, handles):
-                        set_velocity(c, (s * cos(h), s * sin(h)))
+                    rows = self._rows_of("robots", self._robot_bodies)[drive["index"]]
+                    angles = read[rows, 2].tolist()
                 else:
-                    for b, c, s in handles:
-                        h = get_angle(b)
-                        set_velocity(c, (s * cos(h), s * sin(h)))
+                    robots = self._robot_list
+                    angles = [get_angle(robots[i]["body"]._body)
+                              for i in drive["index"].tolist()]
+                for h, c, s in zip(angles, drive["controls"], drive["speeds"]):
+                    set_velocity(c, (s * cos(h), s * sin(h)))
                 step(dt)
                 self._stepped()
         else:
+            if self.batched:
+                moving = self._drive_plan()["robots"]
+            else:
+                # Every control body is set every substep, so none is known to be still.
+                moving = [(r["body"], r["control"], r["speed"]) for r in self.robots.values()]
+                self._still[:] = False
+                self._drive = self._drive_last = None
             for _ in range(self._substeps):
                 for body, control, s in moving:
                     h = body.angle
@@ -869,23 +968,54 @@ class BoxPushWorld(World):
         self.time = self.ticks * self._control_dt
         alpha = self.params["alpha"]
         read = self._read_bodies() if fast else None
+        most, pushing = self._max_angle, self._pushing
         if read is not None:
-            box_angles = read[self._rows_of("boxes", [lane["box"] for lane in self.lanes]),
-                              2].tolist()
-        for k, lane in enumerate(self.lanes):
-            box = lane["box"]
-            if read is not None:
-                angle = abs(_angle_deg(box_angles[k]))
-            else:
+            # Every lane at once, with the operations of the loop below, element by element.
+            box = read[self._rows_of("boxes", self._box_bodies)]
+            angle = np.abs((-np.degrees(box[:, 2]) + 180.0) % 360.0 - 180.0)
+            np.copyto(most, angle, where=angle > most)
+            pushing |= box[:, 1] - self._lane_start_y >= PUSH_START
+            self._push_ticks += pushing
+            self._aligned_ticks += pushing & (angle <= alpha)
+        else:
+            for k, lane in enumerate(self.lanes):
+                box = lane["box"]
                 angle = abs(_angle_deg(get_angle(box._body) if fast else box.angle))
-            if angle > lane["max_angle"]:
-                lane["max_angle"] = angle
-            if not lane["pushing"] and _travel(lane) >= PUSH_START:
-                lane["pushing"] = True
-            if lane["pushing"]:
-                lane["push_ticks"] += 1
-                if angle <= alpha:
-                    lane["aligned_ticks"] += 1
+                if angle > most[k]:
+                    most[k] = angle
+                if not pushing[k] and _travel(lane) >= PUSH_START:
+                    pushing[k] = True
+                if pushing[k]:
+                    self._push_ticks[k] += 1
+                    if angle <= alpha:
+                        self._aligned_ticks[k] += 1
+
+    def _drive_plan(self) -> dict[str, Any]:
+        """The robots that drive (a nonzero speed): their indices, speeds and control bodies'
+        chipmunk handles (without `_cp`, the bodies, control bodies and speeds as pymunk
+        objects); made again after an action. A stopped robot's control body is set still
+        here, once, not every substep."""
+        plan = self._drive
+        if plan is not None:
+            return plan
+        still = self._speeds == 0.0
+        plan = self._drive_last
+        if plan is None or not np.array_equal(still, self._still):
+            robots = self._robot_list
+            for i in np.flatnonzero(still & ~self._still).tolist():
+                if _cp is not None:     # `control.velocity = (0.0, 0.0)`, without the wrapper
+                    _cp.cpBodySetVelocity(self._control_handles[i], (0.0, 0.0))
+                else:
+                    robots[i]["control"].velocity = (0.0, 0.0)
+            self._still = still
+            index = np.flatnonzero(~still)
+            plan = {"index": index, "controls": self._control_handles[index].tolist()}
+        plan["speeds"] = self._speeds[plan["index"]].tolist()
+        if _cp is None:
+            plan["robots"] = [(r["body"], r["control"], r["speed"]) for r in
+                              (self._robot_list[i] for i in plan["index"].tolist())]
+        self._drive = self._drive_last = plan
+        return plan
 
     # ----- ground truth and metrics -------------------------------------------------------
 
@@ -896,12 +1026,13 @@ class BoxPushWorld(World):
     def _box_travel(self) -> float:
         return _travel(self.lanes[0])
 
-    def _lane_metrics(self, lane: dict[str, Any]) -> dict[str, Any]:
-        pt = lane["push_ticks"]
+    def _lane_metrics(self, k: int) -> dict[str, Any]:
+        """The metrics of lane `k` (0-based)."""
+        pt = int(self._push_ticks[k])
         return {
-            "box_distance": round(_travel(lane), 6),
-            "max_abs_angle_deg": round(lane["max_angle"], 6),
-            "aligned_share": round(lane["aligned_ticks"] / pt if pt else 0.0, 6),
+            "box_distance": round(_travel(self.lanes[k]), 6),
+            "max_abs_angle_deg": round(float(self._max_angle[k]), 6),
+            "aligned_share": round(int(self._aligned_ticks[k]) / pt if pt else 0.0, 6),
             "push_seconds": round(pt * self._control_dt, 6),
         }
 
@@ -912,15 +1043,15 @@ class BoxPushWorld(World):
     def squad_metrics(self) -> list[dict[str, Any]]:
         """Per squad: box distance, largest |angle|, aligned share, push time, success."""
         out = []
-        for lane in self.lanes:
-            m = self._lane_metrics(lane)
+        for k in range(len(self.lanes)):
+            m = self._lane_metrics(k)
             m["success"] = self._lane_success(m)
             out.append(m)
         return out
 
     def metrics(self) -> dict[str, Any]:
         if self.squads == 1:
-            return {**self._lane_metrics(self.lanes[0]), "time": round(self.time, 6)}
+            return {**self._lane_metrics(0), "time": round(self.time, 6)}
         per = self.squad_metrics()
         ok = sum(m["success"] for m in per)
         dist = [m["box_distance"] for m in per]
@@ -937,7 +1068,7 @@ class BoxPushWorld(World):
 
     def success(self) -> bool:
         if self.squads == 1:
-            return self._lane_success(self._lane_metrics(self.lanes[0]))
+            return self._lane_success(self._lane_metrics(0))
         return self.metrics()["squad_share"] >= self.params["success.squads"]
 
     def finished(self) -> bool:
