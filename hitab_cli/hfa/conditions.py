@@ -8,6 +8,8 @@ around (`in (350 deg, 10 deg]`).
 
 from __future__ import annotations
 
+import operator
+from functools import partial
 from typing import Any, Callable, Mapping
 
 from hitab_cli.spec import model as m
@@ -65,7 +67,7 @@ def compile_condition_many(cond: m.Condition | None, info_of: Callable[[str], Fe
         keys, inner = compile_condition_many(cond.item, info_of, key_of)
         return keys, lambda cols, n: [not v for v in inner(cols, n)]
     key, test = _leaf(cond, info_of, key_of)
-    return {key}, lambda cols, n: [test(v) for v in cols[key]]
+    return {key}, lambda cols, n: list(map(test, cols[key]))
 
 
 def _leaf(cond: m.Condition, info_of: Callable[[str], FeatureInfo],
@@ -76,14 +78,12 @@ def _leaf(cond: m.Condition, info_of: Callable[[str], FeatureInfo],
     key = key_of(ref)
     if isinstance(cond, m.Truthy):
         if info.kind == "categorical":
-            return key, lambda x: x == "true"
+            return key, partial(operator.eq, "true")
         return key, bool
     if isinstance(cond, m.InSet):
         if info.kind == "categorical":
-            labels = frozenset(str(v) for v in cond.values)
-            return key, lambda x: x in labels
-        nums = frozenset(_num(v, info) for v in cond.values)
-        return key, lambda x: x in nums
+            return key, frozenset(str(v) for v in cond.values).__contains__
+        return key, frozenset(_num(v, info) for v in cond.values).__contains__
     if isinstance(cond, m.Compare):
         return key, _compare(cond.op, cond.value, info)
     if isinstance(cond, m.InInterval):
@@ -112,24 +112,21 @@ def _num(v: m.Value, info: FeatureInfo) -> float:
     return convert(v.value, v.unit, info.unit)
 
 
-_OPS = {
-    "==": lambda a, b: a == b, "!=": lambda a, b: a != b,
-    "<": lambda a, b: a < b, "<=": lambda a, b: a <= b,
-    ">": lambda a, b: a > b, ">=": lambda a, b: a >= b,
-}
+#: `x OP value` as `value OP' x`, a call into C: (OP', value) fixed, x the argument.
+_SWAPPED = {"==": operator.eq, "!=": operator.ne, "<": operator.gt, "<=": operator.ge,
+            ">": operator.lt, ">=": operator.le}
 
 
 def _compare(op: str, value: m.Value, info: FeatureInfo) -> Callable[[Any], bool]:
-    fn = _OPS[op]
+    swapped = _SWAPPED[op]
     if info.kind == "categorical":
-        label = str(value)
-        return lambda x: fn(x, label)
+        return partial(swapped, str(value))
     ref = _num(value, info)
     if info.kind == "toroidal":
         period = info.period
         if op in ("==", "!="):
             target = _wrap(ref, period)
-            return lambda x: fn(_wrap(x, period), target)
+            return lambda x: swapped(target, _wrap(x, period))
         target = _signed(ref, period)
-        return lambda x: fn(_signed(x, period), target)
-    return lambda x: fn(x, ref)
+        return lambda x: swapped(target, _signed(x, period))
+    return partial(swapped, ref)

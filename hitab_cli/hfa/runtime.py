@@ -42,6 +42,7 @@ class Env(Protocol):
     # next `act` or `idle` (or a reset), so the runtime does not resend an unchanged one.
     # Optional: `deferred_actions = True` says an action takes effect only when the world
     # ticks, so no reading within a control tick sees it (the team may then tick in waves).
+    # Optional: `never_busy = True` says `busy` is always False (no one-shot actions).
     # Optional: `sensor_table(sensor, args)` returns None or a function of no arguments that
     # gives this tick's reading of `sensor` for every agent that has it (name -> the value
     # `read` gives), for reading a feature of many members at once.
@@ -230,8 +231,8 @@ def canonical_feature(ref: m.Ref, params: list[str]) -> str:
 class Agent:
     """One team member at run time: a robot or a controller, with its current behavior."""
 
-    __slots__ = ("team", "name", "kind", "subs", "groups", "parent", "current", "dummy",
-                 "is_controller")
+    __slots__ = ("team", "name", "kind", "subs", "groups", "parent", "current", "_dummy",
+                 "is_controller", "members", "member_kinds", "leaves")
 
     def __init__(self, team: "Team", name: str, kind: str) -> None:
         self.team = team
@@ -241,11 +242,31 @@ class Agent:
         self.groups: dict[str, list[Agent]] = {}  # slot -> the agents in it
         self.parent: Agent | None = None
         self.current: Instance | None = None
-        self.dummy: str | None = None  # the behavior a trainer makes it run, if a dummy
+        self._dummy: str | None = None
         self.is_controller: bool = team.program.index.kinds[kind].is_controller
+        self.members: tuple[Agent, ...] = ()  # subs.values(), as the team wires them
+        self.member_kinds: frozenset[str] = frozenset()  # their kinds (one object per set)
+        self.leaves: tuple[Agent, ...] = (self,)  # the members below with none below them
+
+    @property
+    def dummy(self) -> str | None:
+        """The behavior a trainer makes it run, if it is a teleoperated dummy."""
+        return self._dummy
+
+    @dummy.setter
+    def dummy(self, behavior: str | None) -> None:
+        team = self.team
+        team.dummies += (behavior is not None) - (self._dummy is not None)
+        self._dummy = behavior
 
     def run(self, behavior: str, bindings: dict[str, str] | None = None) -> "Instance":
         """Make this agent run `behavior` from Start (resets it)."""
+        self.team.structure_changed()
+        return self._run(behavior, bindings)
+
+    def _run(self, behavior: str, bindings: dict[str, str] | None) -> "Instance":
+        """`run`, as a new joint behavior starts its subordinates (no structure change to
+        announce: the joint behavior itself is new)."""
         self.current = self.team.instantiate(self, behavior, bindings or {})
         self.current.reset()
         return self.current
@@ -322,19 +343,20 @@ def _action_args(decl: m.BehaviorDecl, bindings: dict[str, str]) -> dict[str, An
 class JointInstance(Instance):
     """A controller's joint behavior: each subordinate runs its assigned behavior."""
 
-    __slots__ = ("agent", "decl", "behavior")
+    __slots__ = ("agent", "decl", "behavior", "reach")
 
     def __init__(self, agent: Agent, decl: m.JointDecl) -> None:
         self.agent = agent
         self.decl = decl
         self.behavior = decl.name
+        self.reach: Any = None  # what a tick in waves reaches through it (`hitab_cli.hfa.waves`)
 
     def reset(self) -> None:
         bindings = self.agent.team.assigned_bindings
         for a in self.decl.assignments:
             for sub in self.agent.groups[a.slot]:
                 if sub.dummy is None:  # a teleoperated dummy keeps what the trainer gave it
-                    sub.run(a.behavior.name, bindings(a, sub.kind))
+                    sub._run(a.behavior.name, bindings(a, sub.kind))
 
     def pulse(self) -> None:
         tick = self.agent.team.tick_agent
@@ -425,6 +447,9 @@ class HFAInstance(Instance):
     def enter(self, name: str) -> None:
         """Switch to state `name` (resets its child behavior); Done/Failed return to Start."""
         old = self.state
+        team = self.agent.team
+        if not team._ticking:  # a demonstrator's switch, between ticks
+            team.structure_changed()
         if name == "Done":
             self.done = True
             self.state = "Start"
@@ -513,10 +538,27 @@ class Team:
                 for sub in group:
                     agent.subs[sub.name if many else slot] = sub
                     sub.parent = agent
+        kind_sets: dict[frozenset[str], frozenset[str]] = {}
+        for agent in self.agents.values():
+            agent.members = tuple(agent.subs.values())
+            kinds = frozenset(s.kind for s in agent.members)
+            agent.member_kinds = kind_sets.setdefault(kinds, kinds)
+
+        def leaves(agent: Agent) -> tuple[Agent, ...]:
+            if agent.members:
+                agent.leaves = tuple(leaf for sub in agent.members for leaf in leaves(sub))
+            return agent.leaves
+
+        for agent in self.agents.values():
+            leaves(agent)
         self.roots = self.roots_of_tree()
         self.actions: dict[str, tuple[str, dict]] = {}
         self._action_args: dict[tuple, dict[str, Any]] = {}
+        self.structure = 0  # counts `structure_changed`
+        self._ticking = False  # inside `tick`
+        self.dummies = 0  # members that are teleoperated dummies
         self._assigned: dict[tuple, dict[str, str]] = {}
+        self._behaviors: dict[tuple[str, str], Any] = {}  # (kind, name) -> index.behavior
         self._getters: dict[tuple[str, str], Callable[[Agent, Any], Any]] = {}
         #: Decide with the reference tree walk instead of generated code (tests compare them).
         self.reference = False
@@ -533,10 +575,19 @@ class Team:
         # getters hold the env's readers: a new env (before `start`) gets new ones
         self._env = env
         self._sticky = bool(getattr(env, "sticky_actions", False))
+        #: `env.busy`, or None for a world that is never busy
+        self._busy = None if env is None or getattr(env, "never_busy", False) else env.busy
         self._getters = {}
         self._getters_many: dict[tuple[str, str], Callable[[list[Agent]], list]] = {}
         self._columns: dict[int, list | None] = {}
         self._waves: bool | None = None  # decided on the first tick
+        self._kept: Any = None  # the waves kept from the last tick (`hitab_cli.hfa.waves`)
+
+    def structure_changed(self) -> None:
+        """Say that members may run other instances than their controllers' joint behaviors
+        gave them (`Agent.run`, a new start, a trainer's dummies): what a tick in waves
+        remembers of the tree is then made anew."""
+        self.structure += 1
 
     def roots_of_tree(self) -> list[Agent]:
         """Members with no controller above them."""
@@ -576,8 +627,10 @@ class Team:
         return got
 
     def instantiate(self, agent: Agent, behavior: str, bindings: dict[str, str]) -> Instance:
-        index = self.program.index
-        found = index.behavior(agent.kind, behavior)
+        found = self._behaviors.get((agent.kind, behavior))
+        if found is None:
+            found = self._behaviors[(agent.kind, behavior)] = \
+                self.program.index.behavior(agent.kind, behavior)
         if found is None or found[0] == "builtin":
             raise RuntimeError_(f"{agent.kind} has no behavior {behavior!r}")
         what, decl = found
@@ -610,22 +663,27 @@ class Team:
     def tick(self) -> None:
         """One control tick of the whole team (the world is stepped by the caller): depth
         first, or in waves where that is the same (`hitab_cli.hfa.waves`)."""
-        if self.uses_waves:
-            from hitab_cli.hfa import waves
+        self._ticking = True
+        try:
+            if self.uses_waves:
+                from hitab_cli.hfa import waves
 
-            waves.tick(self)
-            return
-        for agent in self.roots:
-            self.tick_agent(agent)
+                waves.tick(self)
+                return
+            for agent in self.roots:
+                self.tick_agent(agent)
+        finally:
+            self._ticking = False
 
     @property
     def uses_waves(self) -> bool:
         """Whether `tick` goes in waves: `batched`, a world whose actions wait for its tick
-        (`deferred_actions`), and no behavior signals."""
+        (`deferred_actions`), no behavior signals, and no teleoperated dummies (a dummy is
+        ticked as a root, and also idled with the controllers above it, in tree order)."""
         if self._waves is None:
             self._waves = bool(getattr(self.env, "deferred_actions", False)) \
                 and not self._signals()
-        return self._waves and self.batched
+        return self._waves and self.batched and not self.dummies
 
     def _signals(self) -> bool:
         """Whether a member of the team reads another's behavior (a behavior signal)."""
@@ -644,19 +702,19 @@ class Team:
         self.env.act(name, action, args)
 
     def idle(self, agent: Agent) -> None:
-        """Start idles: a robot stops (the world's idle), a controller idles its subordinates."""
-        if agent.subs:
-            for sub in agent.subs.values():
-                self.idle(sub)
-            return
-        if self._sticky:
-            last = self.actions.get(agent.name)
-            if last is not None and last[0] == "idle":
-                return  # the robot is still idle
-        self.actions[agent.name] = ("idle", {})
+        """Start idles: a robot stops (the world's idle), a controller idles its subordinates
+        (the robots below it, depth first)."""
         idle = getattr(self.env, "idle", None)
-        if idle is not None:
-            idle(agent.name)
+        actions = self.actions
+        for leaf in agent.leaves:
+            name = leaf.name
+            if self._sticky:
+                last = actions.get(name)
+                if last is not None and last[0] == "idle":
+                    continue  # the robot is still idle
+            actions[name] = ("idle", {})
+            if idle is not None:
+                idle(name)
 
     def getter(self, kind: str, name: str) -> Callable[[Agent, dict[str, str] | None], Any]:
         """A function `(agent, bindings) -> value` for feature `name` of agents of `kind`,
@@ -705,7 +763,7 @@ class Team:
         index = self.program.index
         decl = index.feature(kind, name)
         if isinstance(decl, m.SensorFeature):
-            table = self._sensor_table(decl, one)
+            table = self._sensor_table(kind, decl, one)
             if table is not None:
                 return table
         elif isinstance(decl, m.DerivedFeature):
@@ -719,7 +777,7 @@ class Team:
                 return self._aggregate_many(src)
         return lambda agents: [one(a, None) for a in agents]
 
-    def _sensor_table(self, decl: m.SensorFeature, one: Callable[[Agent, Any], Any]
+    def _sensor_table(self, kind: str, decl: m.SensorFeature, one: Callable[[Agent, Any], Any]
                       ) -> Callable[[list[Agent]], list] | None:
         """A sensor feature of many agents from the world's `sensor_table`, if it has one
         (`one` reads it for one agent, as a check the first time)."""
@@ -736,19 +794,22 @@ class Team:
         unit = decl.type.unit
         scale = UNITS[unit][1] if unit in UNITS else None
         checked: set[str] = set()  # agents whose reading `one` has checked
+        of_kind = sum(1 for a in self.agents.values() if a.kind == kind)
 
         def read_many(agents: list[Agent]) -> list:
-            for a in agents:
-                if a.name not in checked:
-                    one(a, None)  # raises what reading it alone raises
-                    checked.add(a.name)
+            if len(checked) < of_kind:  # else every member of the kind has been checked
+                for a in agents:
+                    if a.name not in checked:
+                        one(a, None)  # raises what reading it alone raises
+                        checked.add(a.name)
             t = table()
+            names = [a.name for a in agents]
             if categorical:
                 return [str(r).lower() if isinstance(r, bool) else str(r)
-                        for r in (t[a.name] for a in agents)]
+                        for r in map(t.__getitem__, names)]
             if scale is not None:
-                return [float(t[a.name]) / scale for a in agents]
-            return [float(t[a.name]) for a in agents]
+                return [float(r) / scale for r in map(t.__getitem__, names)]
+            return list(map(float, map(t.__getitem__, names)))
 
         return read_many
 
@@ -769,16 +830,23 @@ class Team:
                 p = preds[sub_kind] = ([(k, self.getter_many(sub_kind, k)) for k in keys], test)
             return p
 
-        # A condition on done, failed and counter alone reads every kind the same way.
+        # A condition on done, failed and counter alone reads every kind the same way; the
+        # usual one, all(done), is the flag itself.
         builtin = all(r.name in m.BUILTIN_FEATURES for r in _condition_refs(src.condition))
+        cond = src.condition
+        flag = cond.feature.name if isinstance(cond, m.Truthy) and not cond.feature.args \
+            and cond.feature.name in ("done", "failed") else None
 
         def aggregate_many(agents: list[Agent]) -> list:
-            subs = [s for a in agents for s in a.subs.values()]
-            kinds = {s.kind for s in subs} if not builtin else {subs[0].kind} if subs else set()
-            if len(kinds) == 1:
-                cols, test = pred_for(next(iter(kinds)))
-                results = test({k: get(subs) for k, get in cols}, len(subs))
+            subs = [s for a in agents for s in a.members]
+            first = agents[0].member_kinds if agents else frozenset()
+            if flag is not None:
+                results = [bool(getattr(s.current, flag, False)) for s in subs]
+            elif builtin or (len(first) == 1 and all(a.member_kinds is first for a in agents)):
+                cols, test = pred_for(subs[0].kind) if subs else ([], None)
+                results = test({k: get(subs) for k, get in cols}, len(subs)) if subs else []
             else:
+                kinds = {s.kind for s in subs}
                 results = [False] * len(subs)
                 for kind in sorted(kinds):
                     where = [i for i, s in enumerate(subs) if s.kind == kind]
@@ -786,12 +854,12 @@ class Team:
                     cols, test = pred_for(kind)
                     for i, r in zip(where, test({k: get(mine) for k, get in cols}, len(mine))):
                         results[i] = r
-            k = len(agents[0].subs) if agents else 0
-            if all(len(a.subs) == k for a in agents):
+            k = len(agents[0].members) if agents else 0
+            if all(len(a.members) == k for a in agents):
                 parts = list(zip(*[iter(results)] * k)) if k else [()] * len(agents)
             else:
-                ends = list(accumulate(len(a.subs) for a in agents))
-                parts = [results[e - len(a.subs):e] for a, e in zip(agents, ends)]
+                ends = list(accumulate(len(a.members) for a in agents))
+                parts = [results[e - len(a.members):e] for a, e in zip(agents, ends)]
             if op == "all":
                 return ["true" if all(p) else "false" for p in parts]
             if op == "any":

@@ -13,9 +13,10 @@ behaviors act, and the automata it reaches make the next wave.
 Within a member's subtree every step comes in the same order as depth first: an automaton
 reads its features (its children's flags included) before it pulses them. Only the order
 between subtrees changes, and that is unobservable when nothing a member reads can change
-within a tick: the world's actions must take effect when it ticks (`deferred_actions`), and
-no member may read another's behavior (a behavior signal). `Team.tick` uses waves only
-then; the test suite compares both ticks state for state.
+within a tick: the world's actions must take effect when it ticks (`deferred_actions`), no
+member may read another's behavior (a behavior signal), and no robot may be reached by two
+paths (a trainer's teleoperated dummy is ticked as a root and idled with the controllers
+above it). `Team.tick` uses waves only then; the tests compare both ticks state for state.
 """
 
 from __future__ import annotations
@@ -30,22 +31,148 @@ if TYPE_CHECKING:
 
 def tick(team: "Team") -> None:
     """One control tick of the whole team, wave by wave (see the module docstring)."""
+    if team._busy is None and team._sticky:
+        kept = team._kept
+        if kept is None or not kept.holds(team):
+            kept = team._kept = _Kept(team)
+        kept.tick(team)
+        return
     insts: list[HFAInstance] = []
     _reach(team, team.roots, insts)
     while insts:
         insts = _hfa_wave(team, insts)
 
 
-def _reach(team: "Team", agents, insts: list[HFAInstance], joint: bool = False) -> None:
+class _Kept:
+    """The waves of the last tick, kept for the next, in a world that is never busy and whose
+    actions are sticky. An automaton that stays in its state reaches what it reached before:
+    its state's automaton (or those its joint behavior reaches) stays in the next wave, and
+    its atomic behavior, Start's idling, are still being carried out, so nothing needs
+    sending again. Only the automata that enter a state, and those new to a wave, are pulsed;
+    counter states count every tick. The waves are made anew when the team's structure
+    changes (`Team.structure_changed`, which an `enter` from outside a tick also calls)."""
+
+    __slots__ = ("structure", "roots", "n_roots", "waves", "fresh", "below", "where")
+
+    def __init__(self, team: "Team") -> None:
+        self.structure = team.structure
+        self.roots, self.n_roots = team.roots, len(team.roots)
+        #: wave -> (automaton id, state) -> its instances (a dict as an ordered set)
+        self.waves: list[dict[tuple[int, str], dict[HFAInstance, None]]] = []
+        self.fresh: set[HFAInstance] = set()   # new to a wave: pulsed when first ticked
+        self.below: dict[HFAInstance, list[HFAInstance]] = {}  # what each pulse reached
+        self.where: dict[HFAInstance, int] = {}  # instance -> its wave
+        first: list[HFAInstance] = []
+        _reach(team, team.roots, first)
+        self._add(first, 0)
+
+    def holds(self, team: "Team") -> bool:
+        return (self.structure == team.structure and self.roots is team.roots
+                and self.n_roots == len(team.roots))
+
+    def _add(self, insts: list[HFAInstance], d: int) -> None:
+        if not insts:
+            return
+        while len(self.waves) <= d:
+            self.waves.append({})
+        groups = self.waves[d]
+        for inst in insts:
+            key = (id(inst.adef), inst.state)
+            group = groups.get(key)
+            if group is None:
+                group = groups[key] = {}
+            group[inst] = None
+            self.fresh.add(inst)
+            self.where[inst] = d
+
+    def _drop(self, inst: HFAInstance) -> None:
+        """Take what `inst`'s last pulse reached out of the waves, and what that reached."""
+        for child in self.below.pop(inst, ()):
+            d = self.where.pop(child, None)
+            if d is None:
+                continue
+            group = self.waves[d].get((id(child.adef), child.state))
+            if group is not None:
+                group.pop(child, None)
+            self.fresh.discard(child)
+            self._drop(child)
+
+    def tick(self, team: "Team") -> None:
+        waves, fresh = self.waves, self.fresh
+        d = 0
+        while d < len(waves):
+            groups = waves[d]
+            moved: list[tuple[HFAInstance, tuple[int, str]]] = []
+            pulse: list[HFAInstance] = []
+            for key in list(groups):
+                group = groups[key]
+                if not group:
+                    del groups[key]
+                    continue
+                insts = list(group)
+                first = insts[0]
+                state = first.state
+                rows = _features(team, first.adef, insts)
+                nexts = _decide(team, first, rows)
+                behavior = first.adef.states[state].behavior
+                counts = behavior in ("IncrementCounter", "ResetCounter")
+                for inst, row, nxt in zip(insts, rows, nexts):
+                    inst.last_features = row
+                    if nxt != state and not inst.forced:
+                        inst.enter(nxt)
+                        moved.append((inst, key))
+                        pulse.append(inst)
+                    elif inst in fresh:
+                        pulse.append(inst)
+                    elif counts:
+                        inst.counter = inst.counter + 1 if behavior == "IncrementCounter" else 0
+            for inst, key in moved:
+                del groups[key][inst]
+                new = (id(inst.adef), inst.state)
+                group = groups.get(new)
+                if group is None:
+                    group = groups[new] = {}
+                group[inst] = None
+                self._drop(inst)
+            for inst in pulse:
+                fresh.discard(inst)
+                reached = _pulse(team, inst)
+                if reached:
+                    self.below[inst] = reached
+                    self._add(reached, d + 1)
+            d += 1
+        while waves and not waves[-1]:
+            waves.pop()
+
+
+def _pulse(team: "Team", inst: HFAInstance) -> list[HFAInstance]:
+    """`HFAInstance.pulse` of an automaton in a wave: the automata it reaches."""
+    child = inst.children.get(inst.state)
+    if child is None:
+        child = _pulse_new(inst)
+        if child is None:
+            return []
+    cls = child.__class__
+    if cls is HFAInstance:
+        return [child]
+    reached: list[HFAInstance] = []
+    if cls is JointInstance:
+        _joint(team, child, reached)
+    elif cls is AtomicInstance:
+        _act(team, child)
+    else:
+        child.pulse()
+    return reached
+
+
+def _reach(team: "Team", agents, insts: list[HFAInstance]) -> None:
     """`Team.tick_agent` of each of `agents`: their automata are put in `insts` (the next
     wave), their joint behaviors reach their subordinates at once, and their atomic
-    behaviors act. With `joint` (the subordinates of a joint behavior) teleoperated
-    dummies are left out, as `JointInstance.pulse` leaves them."""
-    busy = team._env.busy
+    behaviors act."""
+    busy = team._busy
     for agent in agents:
         cur = agent.current
-        if cur is None or (joint and agent.dummy is not None) \
-                or (not agent.is_controller and busy(agent.name)):
+        if cur is None or (busy is not None and not agent.is_controller and busy(agent.name)):
             continue
         cls = cur.__class__
         if cls is HFAInstance:
@@ -59,10 +186,71 @@ def _reach(team: "Team", agents, insts: list[HFAInstance], joint: bool = False) 
 
 
 def _joint(team: "Team", joint: JointInstance, insts: list[HFAInstance]) -> None:
-    """`JointInstance.pulse`."""
-    groups = joint.agent.groups
-    for a in joint.decl.assignments:
-        _reach(team, groups[a.slot], insts, True)
+    """`JointInstance.pulse`, through what the joint behavior reaches (`_Reach`)."""
+    reach = joint.reach
+    if reach is None or reach.structure != team.structure:
+        reach = joint.reach = _Reach(team, joint)
+    busy = team._busy
+    if busy is None:
+        insts.extend(reach.instances)
+    else:
+        for agent, inst in reach.automata:
+            if agent.is_controller or not busy(agent.name):
+                insts.append(inst)
+    if not reach.settled:
+        reach.act(team)
+    for agent, inst in reach.others:
+        if busy is None or agent.is_controller or not busy(agent.name):
+            inst.pulse()
+
+
+class _Reach:
+    """What a joint behavior's pulse reaches, through the joint behaviors it starts too: the
+    automata to tick, and the atomic behaviors that act. It holds while the joint behavior
+    runs: its subordinates run what it started them on until the team's structure changes
+    (`Team.structure_changed`). In a sticky world, once every atomic behavior's action is
+    the one its robot carries out, they are `settled`: nobody else can act for those robots
+    while this joint behavior is reached, so their pulses send nothing and are skipped."""
+
+    __slots__ = ("structure", "automata", "instances", "atomics", "others", "settled")
+
+    def __init__(self, team: "Team", joint: JointInstance) -> None:
+        self.structure = team.structure
+        self.automata: list[tuple] = []
+        self.atomics: list[tuple] = []
+        self.others: list[tuple] = []
+        self.settled = False
+        self._add(joint)
+        self.instances = [inst for _, inst in self.automata]
+
+    def _add(self, joint: JointInstance) -> None:
+        groups = joint.agent.groups
+        for a in joint.decl.assignments:
+            for agent in groups[a.slot]:
+                cur = agent.current
+                if cur is None:
+                    continue
+                cls = cur.__class__
+                if cls is HFAInstance:
+                    self.automata.append((agent, cur))
+                elif cls is JointInstance:
+                    self._add(cur)
+                elif cls is AtomicInstance:
+                    self.atomics.append((agent, cur))
+                else:
+                    self.others.append((agent, cur))
+
+    def act(self, team: "Team") -> None:
+        """Pulse the atomic behaviors (robots that are busy are not ticked); settle them in a
+        sticky world when all were pulsed."""
+        busy = team._busy
+        pulsed = True
+        for agent, atomic in self.atomics:
+            if busy is None or agent.is_controller or not busy(agent.name):
+                _act(team, atomic)
+            else:
+                pulsed = False
+        self.settled = pulsed and team._sticky
 
 
 def _act(team: "Team", atomic: AtomicInstance) -> None:

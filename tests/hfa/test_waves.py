@@ -55,7 +55,8 @@ automaton Count for Bot {
   features counter, Dist
   states IncrementCounter, ResetCounter, Walk, Turn, Done
   from Start -> IncrementCounter
-  from IncrementCounter { when counter >= 3 -> Walk  else -> Turn }
+  # stays (and counts every tick) until counter >= 3, or Dist < 1 m
+  from IncrementCounter { when counter >= 3 -> Walk  when Dist < 1 m -> Turn }
   from Turn -> IncrementCounter
   from Walk { when Dist < 0.5 m -> Done  else -> ResetCounter }
   from ResetCounter -> Turn
@@ -74,6 +75,7 @@ controller Pair over a: Bot, b: Bot {
   feature Bumped = count(Bump == true and Dist > 2 m)
   feature Near = min(Dist)
   feature ADist = a.Dist
+  feature Dist = b.Dist
   joint BothRun { a: Run, b: Run }
   joint Counting { a: Count, b: Walk }
   joint Fetch { a: Approach(X = Ball), b: Approach(X = Goal) }
@@ -88,10 +90,36 @@ automaton PairMain for Pair {
   from Fetch { when AllDone -> Done  when ADist < 0.2 m -> BothRun }
 }
 
-controller Platoon over pairs: many Pair {
+agent Cam {
+  feature Dist: continuous [0, 10] m <- dist
+  behavior Look: continuous <- look(speed = 1 m/s)
+}
+
+automaton Watch for Cam {
+  features Dist
+  states Look, Done
+  from Start -> Look
+  from Look { when Dist < 1 m -> Done }
+}
+
+controller Duo over p: Pair, c: Cam {
+  # Dist of a pair and of a camera: an aggregate over two kinds.
+  feature Close = count(Dist < 4 m)
   feature AllDone = all(done)
-  feature Some = count(AnyBump)
-  joint Go { pairs: PairMain }
+  joint DuoGo { p: PairMain, c: Watch }
+}
+
+automaton DuoMain for Duo {
+  features Close, AllDone
+  states DuoGo, Done
+  from Start -> DuoGo
+  from DuoGo { when AllDone or Close >= 2 -> Done }
+}
+
+controller Platoon over duos: many Duo {
+  feature AllDone = all(done)
+  feature Some = count(Close >= 1)
+  joint Go { duos: DuoMain }
 }
 
 automaton PlatoonMain for Platoon {
@@ -105,9 +133,11 @@ team Swarm {
   squad {
     robot a: Bot
     robot b: Bot
+    robot c: Cam
     controller pair: Pair over a, b
+    controller duo: Duo over pair, c
   }
-  controller platoon: Platoon over pairs = pair per 3 squads runs PlatoonMain
+  controller platoon: Platoon over duos = duo per 3 squads runs PlatoonMain
 }
 """
 
@@ -122,11 +152,13 @@ def _instance_state(inst):
     return inst.behavior
 
 
-def _drive(team: Team, env, ticks: int, seed: int):
-    """Per tick: each agent's actions (in the order it got them) and every instance's state."""
+def _drive(team: Team, env, ticks: int, seed: int, busy: float = 0.0, start: bool = True):
+    """Per tick: each agent's actions (in the order it got them) and every instance's state;
+    each robot is busy in a tick with probability `busy`."""
     rng = random.Random(seed)
     robots = [mem.name for mem in team.robots()]
-    team.start()
+    if start:
+        team.start()
     trace = []
     for _ in range(ticks):
         for r in robots:
@@ -134,6 +166,7 @@ def _drive(team: Team, env, ticks: int, seed: int):
             env.set(r, "dist", round(rng.uniform(0, 10), 2))
             for t in ("Ball", "Goal"):
                 env.set(r, "bearing", math.radians(rng.choice([0, 5, 30, 180, 355])), (t,))
+        env.busy_agents = {r for r in robots if rng.random() < busy}
         start = len(env.acts)
         team.tick()
         env.tick()
@@ -145,15 +178,22 @@ def _drive(team: Team, env, ticks: int, seed: int):
     return trace
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3])
-def test_waves_take_the_same_steps_as_depth_first(tmp_path, seed):
+class NeverBusyEnv(WaveEnv):
+    never_busy = True
+
+
+@pytest.mark.parametrize("seed, busy, env_class", [
+    (1, 0.0, WaveEnv), (2, 0.1, WaveEnv), (3, 0.3, WaveEnv),
+    # never busy: the waves are kept from tick to tick
+    (4, 0.0, NeverBusyEnv), (5, 0.0, NeverBusyEnv), (6, 0.0, NeverBusyEnv)])
+def test_waves_take_the_same_steps_as_depth_first(tmp_path, seed, busy, env_class):
     plain, _ = team_from(tmp_path, SWARM)
     runs = {}
     for batched in (False, True):
-        env = WaveEnv()
+        env = env_class()
         team = Team(plain.program, env, squads=7)
         team.batched = batched
-        runs[batched] = _drive(team, env, 60, seed)
+        runs[batched] = _drive(team, env, 60, seed, busy)
         assert team.uses_waves is batched
     assert runs[True] == runs[False]
     states = {s for _, insts in runs[True] for _, s in insts if s}
@@ -166,8 +206,9 @@ def test_waves_read_features_from_sensor_tables_once_per_sensor(tmp_path):
     team = Team(plain.program, env, squads=4)
     _drive(team, env, 10, 4)
     assert sorted(set(env.tables_made)) == [("dist", ())]
-    # Dist and Far (another unit) share the sensor: one table each, made once
-    assert len(env.tables_made) == 2
+    # one table per feature and kind, made once: a Bot's Dist and Far (another unit), a
+    # Cam's Dist
+    assert len(env.tables_made) == 3
     # each member's reading of each feature was still checked once, through its reader
     assert env.readers_made.count(("a[1]", "dist", ())) == 2
 
@@ -242,3 +283,57 @@ def test_conditions_over_columns_equal_conditions_row_by_row():
         keys, many = compile_condition_many(cond, INFOS.__getitem__, lambda r: r.name)
         assert many({k: cols[k] for k in keys}, len(rows)) == [one(r.__getitem__)
                                                                 for r in rows], cond
+
+
+@pytest.mark.parametrize("env_class", [WaveEnv, NeverBusyEnv])
+def test_members_given_other_behaviors_between_ticks_go_on_as_depth_first(tmp_path, env_class):
+    plain, _ = team_from(tmp_path, SWARM)
+    runs, used = {}, {}
+    for batched in (False, True):
+        env = env_class()
+        team = Team(plain.program, env, squads=4)
+        team.batched = batched
+        trace = _drive(team, env, 8, 5)
+        # a member set to run something else (what its controller's joint behavior gave it
+        # is gone): what the waves remember of the tree is made anew
+        team.agents["b[3]"].run("Walk")
+        trace += _drive(team, env, 8, 6, start=False)
+        # a teleoperated dummy, as a trainer makes one: depth first from then on
+        team.agents["a[2]"].run("Turn")
+        team.agents["a[2]"].dummy = "Turn"
+        team.roots.append(team.agents["a[2]"])
+        used[batched] = team.uses_waves
+        trace += _drive(team, env, 8, 7, start=False)
+        runs[batched] = trace
+    assert runs[True] == runs[False]
+    assert used == {False: False, True: False}
+    assert ("b[3]", [("walk", [("speed", 0.1)])]) in runs[True][8][0]
+
+
+def test_a_state_switched_between_ticks_goes_on_as_depth_first(tmp_path):
+    plain, _ = team_from(tmp_path, SWARM)
+    runs = {}
+    for batched in (False, True):
+        env = NeverBusyEnv()
+        team = Team(plain.program, env, squads=4)
+        team.batched = batched
+        trace = _drive(team, env, 8, 8)
+        # as a demonstrator does: the pair's automaton is switched by hand
+        team.agents["pair[2]"].current.enter("Counting")
+        trace += _drive(team, env, 8, 9, start=False)
+        runs[batched] = trace
+    assert runs[True] == runs[False]
+
+
+@pytest.mark.parametrize("op", ["<", "<=", "==", "!=", ">", ">="])
+def test_a_comparison_compares_the_value_with_the_quantity_in_the_feature_unit(op):
+    ops = {"<": lambda a, b: a < b, "<=": lambda a, b: a <= b, "==": lambda a, b: a == b,
+           "!=": lambda a, b: a != b, ">": lambda a, b: a > b, ">=": lambda a, b: a >= b}
+    cond = m.Compare(m.Ref("C", (), None), op, _q(150.0, "cm"), None)
+    one = compile_condition(cond, INFOS.__getitem__, lambda r: r.name)
+    for x in (1.0, 1.5, 2.0, float("nan"), float("inf")):
+        assert one({"C": x}.__getitem__) is ops[op](x, 1.5)
+    label = m.Compare(m.Ref("L", (), None), op, m.Ident("b", None), None)
+    if op in ("==", "!="):
+        one = compile_condition(label, INFOS.__getitem__, lambda r: r.name)
+        assert [one({"L": v}.__getitem__) for v in "abc"] == [ops[op](v, "b") for v in "abc"]

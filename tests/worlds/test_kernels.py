@@ -273,8 +273,7 @@ def test_rays_grazing_edge_ends_and_tangent_circles():
     for trial in range(6):
         origin = rng.uniform(-2, 2, 2)
         heading = float(rng.uniform(-math.pi, math.pi))
-        t = heading + angles
-        ray = np.column_stack((np.cos(t), np.sin(t)))
+        ray = np.column_stack(laser.ray_directions(heading, angles))
         edges, circles = [], []
         for k in rng.choice(181, 12, replace=False):
             k = int(k)
@@ -321,6 +320,15 @@ def test_long_walls_unsorted_bearings_and_odd_ranges():
                    np.array([0.5]), laser.ray_angles(361)[::-1].copy(), np.linspace(0, 6, 40)):
         for max_range in (8.0, 100.0, np.inf):
             assert_casts(origins, heads, angles, max_range, edges, circles, reaches=(2.3,))
+
+
+def test_non_finite_headings_see_nothing():
+    edges = np.array(box_edges(1.0, 0.0, 0.4, 0.3, 0.0))
+    circles = np.array([(0.0, 1.0, 0.089)])
+    origins = [(0.0, 0.0)] * 4
+    ref = assert_casts(origins, [math.inf, -math.inf, math.nan, 0.0], RAYS, 8.0, edges, circles,
+                       reaches=(2.3,), python=True)
+    assert np.isinf(ref[:3]).all() and np.isfinite(ref[3]).any()
 
 
 def test_owners_empty_inputs_and_errors():
@@ -680,7 +688,7 @@ def test_isolated_shapes_at_their_angular_limits():
     for i in range(400):
         origin = np.array([50.0 * (i % 20), 50.0 * (i // 20)]) + rng.uniform(-1, 1, 2)
         heading = float(rng.uniform(-math.pi, math.pi))
-        ray = np.array([np.cos(heading + RAYS), np.sin(heading + RAYS)]).T
+        ray = np.column_stack(laser.ray_directions(heading, RAYS))
         k = int(rng.integers(0, 181))
         d = float(rng.uniform(0.3, 7.5))
         if i % 2:

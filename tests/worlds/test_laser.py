@@ -112,6 +112,30 @@ def test_noise_leaves_misses_alone_and_ranges_non_negative():
     assert noisy[2] != 1.0
 
 
+def test_ray_directions_turn_the_bearings_by_the_heading():
+    rng = np.random.default_rng(3)
+    angles = np.concatenate((ANGLES, rng.uniform(-4.0, 4.0, 50)))
+    cb, sb = laser.bearing_directions(angles)
+    again = laser.bearing_directions(angles.copy())
+    assert again[0] is cb and again[1] is sb                              # kept per bearings
+    assert not cb.flags.writeable and not sb.flags.writeable
+    assert np.array_equal(cb, np.cos(angles)) and np.array_equal(sb, np.sin(angles))
+    for heading in (0.0, math.pi / 2, -2.5, 7 * math.pi, *rng.uniform(-4.0, 4.0, 20)):
+        dx, dy = laser.ray_directions(float(heading), angles)
+        ch, sh = math.cos(heading), math.sin(heading)
+        # The same products and sums, element by element, as the kernels do them.
+        assert np.array_equal(dx, ch * cb - sh * sb) and np.array_equal(dy, sh * cb + ch * sb)
+        # The directions of heading + angles (whose sum itself rounds, by up to 2e-15 here).
+        assert np.allclose(dx, np.cos(heading + angles), rtol=0, atol=4e-15)
+        assert np.allclose(dy, np.sin(heading + angles), rtol=0, atol=4e-15)
+        assert np.allclose(dx * dx + dy * dy, 1.0, rtol=0, atol=1e-15)
+    dx, dy = laser.ray_directions(0.0, np.array([0.0]))
+    assert dx.tolist() == [1.0] and dy.tolist() == [0.0]                  # exactly ahead
+    ch, sh = laser.heading_turns([0.3, math.inf, -math.inf, math.nan])
+    assert ch[0] == math.cos(0.3) and sh[0] == math.sin(0.3)
+    assert np.isnan(ch[1:]).all() and np.isnan(sh[1:]).all()
+
+
 def test_vectorized_cast_matches_pymunk_segment_queries():
     pymunk = pytest.importorskip("pymunk")
     space = pymunk.Space()

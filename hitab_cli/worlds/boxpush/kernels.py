@@ -5,7 +5,10 @@ shapes it sees: per (ray, shape) it does the same IEEE operations in the same or
 minimum over shapes does not depend on their order (but for the sign of a zero range: those
 lasers are cast again with `laser.cast_geometry`). Shapes are bucketed by centre into a
 uniform grid, so a laser only visits the cells within its cull radius, and small shapes are
-only cast against the rays near their bearings.
+only cast against the rays near their bearings. The rays point as in `laser.ray_directions`:
+each bearing's unit vector (np.cos, np.sin, once per array of bearings) turned by the
+heading's math.cos and math.sin (once per laser) with the same products and sums, from values
+both paths take from `laser`, so that they agree on every machine.
 
 `noisy_cut` adds the range noise to scans cast to a cut radius and tells which of them might
 give other lines than their full casts, bit for bit as `laser.with_noise` and
@@ -176,14 +179,9 @@ def _cast_pairs(origins, headings, angles, windows, edges, circles, centre_x, ce
     circles) not the laser's own, with their centre within their cull radius (`radius2`,
     squared; the grid cells `cell_start`/`cell_items` hold every shape with a finite one,
     `big` the others, always cast; a window is only claimed for a shape small and clear of
-    the laser, so never for those), each with its window of rays [first, stop); and the
-    bearings heading + angle (world, as laser.cast_geometry adds them) of the rays any window
-    covers, `slot[laser, ray]` being the position of its bearing in them (-1: none)."""
+    the laser, so never for those), each with its window of rays [first, stop)."""
     n, n_rays = origins.shape[0], angles.shape[0]
     n_edges = edges.shape[0]
-    slot = np.full((n, n_rays), -1, dtype=np.int64)
-    t = np.empty(n * n_rays)
-    n_t = 0
     cap = 1024
     pairs = np.empty((cap, 4), dtype=np.int64)
     todo = np.empty(len(shape_owner), dtype=np.int64)
@@ -199,8 +197,10 @@ def _cast_pairs(origins, headings, angles, windows, edges, circles, centre_x, ce
     for i in range(n):
         ox, oy, hd = origins[i, 0], origins[i, 1], headings[i]
         own = owners[i]
-        ux, uy = math.cos(hd + mid), math.sin(hd + mid)
         cull = behind and abs(hd) < 1e6
+        # The scan's middle direction, only a culling bound (so libm's cos and sin of the sum,
+        # not the rays' own arithmetic), and only for a finite heading (math raises on inf).
+        ux, uy = (math.cos(hd + mid), math.sin(hd + mid)) if cull else (0.0, 0.0)
         ix0, ix1, iy0, iy1 = 0, -1, 0, -1
         if nx > 0 and math.isfinite(ox) and math.isfinite(oy):
             fx0, fx1 = (ox - reach - gx0) / cell, (ox + reach - gx0) / cell
@@ -254,33 +254,29 @@ def _cast_pairs(origins, headings, angles, windows, edges, circles, centre_x, ce
             pairs[n_pairs, 0], pairs[n_pairs, 1] = i, k
             pairs[n_pairs, 2], pairs[n_pairs, 3] = first, stop
             n_pairs += 1
-    for p in range(n_pairs):
-        i = pairs[p, 0]
-        for r in range(pairs[p, 2], pairs[p, 3]):
-            if slot[i, r] < 0:
-                slot[i, r] = n_t
-                t[n_t] = headings[i] + angles[r]
-                n_t += 1
-    return pairs[:n_pairs], slot, t[:n_t]
+    return pairs[:n_pairs]
 
 
 @_kernel
-def _cast_rays(origins, edges, circles, pairs, slot, cos_t, sin_t, limit):
+def _cast_rays(origins, edges, circles, pairs, ch, sh, cb, sb, limit):
     """The ranges of every (laser, ray) of the windows of `pairs`: `cast_geometry`'s
-    arithmetic per ray and shape (ray directions `cos_t[slot]`, `sin_t[slot]`), the least
-    hit, inf where none is within `limit`; and which lasers have a zero range."""
-    n, n_rays = slot.shape
+    arithmetic per ray and shape (ray r of laser i pointing as in `laser.ray_directions`:
+    bearing vector `cb[r]`, `sb[r]` turned by heading `ch[i]`, `sh[i]`), the least hit, inf
+    where none is within `limit`; and which lasers have a zero range."""
+    n, n_rays = ch.shape[0], cb.shape[0]
     n_edges = edges.shape[0]
     best = np.full((n, n_rays), np.inf)
     for p in range(pairs.shape[0]):
         i, k, first, stop = pairs[p, 0], pairs[p, 1], pairs[p, 2], pairs[p, 3]
         ox, oy = origins[i, 0], origins[i, 1]
+        hc, hs = ch[i], sh[i]
         if k < n_edges:
             px, py = edges[k, 0] - ox, edges[k, 1] - oy
             ex, ey = edges[k, 2] - edges[k, 0], edges[k, 3] - edges[k, 1]
             num = px * ey - py * ex
             for r in range(first, stop):
-                dx, dy = cos_t[slot[i, r]], sin_t[slot[i, r]]
+                dx = hc * cb[r] - hs * sb[r]
+                dy = hs * cb[r] + hc * sb[r]
                 den = dx * ey - dy * ex
                 if abs(den) > 1e-12:
                     dist = num / den
@@ -293,7 +289,8 @@ def _cast_rays(origins, edges, circles, pairs, slot, cos_t, sin_t, limit):
             cx, cy, rad = circles[j, 0] - ox, circles[j, 1] - oy, circles[j, 2]
             q = cx * cx + cy * cy - rad * rad
             for r in range(first, stop):
-                dx, dy = cos_t[slot[i, r]], sin_t[slot[i, r]]
+                dx = hc * cb[r] - hs * sb[r]
+                dy = hs * cb[r] + hc * sb[r]
                 b = dx * cx + dy * cy
                 disc = b * b - q
                 if disc >= 0.0:
@@ -423,12 +420,13 @@ def _cast(kernels, origins, headings, angles, max_range, edges, circles, owners,
     start, items, gx0, gy0, cell, nx, ny, search, big = kernels[2](cx, cy, radius)
     windows = n_rays > 1 and bool(np.all(np.isfinite(angles))) \
         and bool(np.all(angles[1:] > angles[:-1]))
-    pairs, slot, t = kernels[0](origins, headings, angles, windows, edges, circles, cx, cy,
-                                extent, radius * radius, start, items, gx0, gy0, cell, nx,
-                                ny, search, big, own, shape_owner)
-    # The ray directions of laser.cast_geometry (np.cos, np.sin of heading + bearing), only
-    # for the rays some window covers.
-    best, zero = kernels[1](origins, edges, circles, pairs, slot, np.cos(t), np.sin(t), limit)
+    pairs = kernels[0](origins, headings, angles, windows, edges, circles, cx, cy, extent,
+                       radius * radius, start, items, gx0, gy0, cell, nx, ny, search, big, own,
+                       shape_owner)
+    # The rays point along laser.ray_directions, from the same turns and bearing vectors.
+    ch, sh = laser.heading_turns(headings)
+    cb, sb = laser.bearing_directions(angles)
+    best, zero = kernels[1](origins, edges, circles, pairs, ch, sh, cb, sb, limit)
     # A zero range's sign depends on the order of the minimum (two shapes through the
     # laser): those lasers are cast again the reference way.
     for i in np.flatnonzero(zero):
@@ -843,7 +841,8 @@ def _extract(kernel, angles, ranges, line_range: float, threshold: float):
     ranges = np.ascontiguousarray(ranges)
     spacing = abs(float(angles[1] - angles[0])) if len(angles) > 1 else 0.0
     threshold = float(threshold)
-    return kernel(np.cos(angles), np.sin(angles), ranges, float(line_range), threshold, spacing,
+    cos_a, sin_a = laser.bearing_directions(angles)
+    return kernel(cos_a, sin_a, ranges, float(line_range), threshold, spacing,
                   float(max(laser.JUMP, 1.5 * threshold)), int(laser.MIN_POINTS),
                   float(laser.MERGE_GAP), math.cos(laser.MERGE_ANGLE))
 

@@ -8,6 +8,9 @@ split-and-merge of `extract_lines` on many scans (to rounding); the tests hold t
 to these two. The world also takes from here the line and scan constants, `ray_angles`,
 the range noise, `box_line` and `fallback_distance`; `with_noise` and `cut_unsettled` (for
 scans cast to a cut radius) state what `kernels.noisy_cut` does in one pass, bit for bit.
+A ray's direction is its bearing's unit vector turned by the laser's heading
+(`ray_directions`): the kernels do the same products and sums, so no cast takes a cos or sin
+per ray.
 
 Line extraction works in the sensor frame: x ahead, y to the left, origin at the laser.
 A line's `angle` is measured from the sensor's lateral (y) axis, positive when its left end
@@ -53,8 +56,52 @@ def ray_angles(n: int) -> np.ndarray:
     return np.linspace(-math.pi / 2, math.pi / 2, n)
 
 
+def heading_turns(headings) -> tuple[np.ndarray, np.ndarray]:
+    """math.cos and math.sin of every heading (NaN for one that is not finite, where math
+    raises): the turn `ray_directions` gives a laser's bearings, and `kernels.cast_many`
+    takes it from here so that both turn them by the same values."""
+    heads = np.asarray(headings, dtype=float).reshape(-1)
+    if not np.isfinite(heads).all():
+        heads = np.where(np.isfinite(heads), heads, np.nan)
+    values = heads.tolist()
+    n = len(values)
+    return (np.fromiter(map(math.cos, values), dtype=float, count=n),
+            np.fromiter(map(math.sin, values), dtype=float, count=n))
+
+
+_BEARINGS: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def bearing_directions(angles) -> tuple[np.ndarray, np.ndarray]:
+    """np.cos and np.sin of bearings `angles` (the rays' unit vectors in the sensor frame),
+    read-only and kept per array of bearings: a scan's bearings rarely change, so its casts
+    only turn these (see `ray_directions`)."""
+    angles = np.ascontiguousarray(np.asarray(angles, dtype=float).reshape(-1))
+    key = angles.tobytes()
+    out = _BEARINGS.get(key)
+    if out is None:
+        if len(_BEARINGS) >= 16:
+            _BEARINGS.clear()
+        cb, sb = np.cos(angles), np.sin(angles)
+        cb.setflags(write=False)
+        sb.setflags(write=False)
+        out = _BEARINGS[key] = (cb, sb)
+    return out
+
+
+def ray_directions(heading: float, angles) -> tuple[np.ndarray, np.ndarray]:
+    """World unit directions (dx, dy) of the rays of a laser at `heading` with bearings
+    `angles`: each bearing's unit vector (`bearing_directions`) turned by the heading's
+    (`heading_turns`), dx = ch * cb - sh * sb and dy = sh * cb + ch * sb, which the
+    kernels compute with the same IEEE products and sums (no cos or sin per ray)."""
+    ch, sh = heading_turns([heading])
+    cb, sb = bearing_directions(angles)
+    return ch * cb - sh * sb, sh * cb + ch * sb
+
+
 def cast(space, origin, heading: float, angles, max_range: float, shape_filter) -> np.ndarray:
-    """True ranges of rays from `origin` (world) at `heading + angles`; inf where nothing is hit.
+    """True ranges of rays from `origin` (world) at `heading + angles` (in the directions of
+    `ray_directions`); inf where nothing is hit.
 
     Uses pymunk's `segment_query_first` per ray (`space` is a pymunk Space; `shape_filter`
     keeps the scanning robot out of its own scan). The reference for `cast_geometry`.
@@ -62,10 +109,9 @@ def cast(space, origin, heading: float, angles, max_range: float, shape_filter) 
     ox, oy = origin
     out = np.full(len(angles), np.inf)
     query = space.segment_query_first
-    for i, a in enumerate(angles):
-        t = heading + float(a)
-        hit = query((ox, oy), (ox + max_range * math.cos(t), oy + max_range * math.sin(t)),
-                    0.0, shape_filter)
+    dx, dy = ray_directions(heading, angles)
+    for i, (ux, uy) in enumerate(zip(dx.tolist(), dy.tolist())):
+        hit = query((ox, oy), (ox + max_range * ux, oy + max_range * uy), 0.0, shape_filter)
         if hit is not None:
             out[i] = hit.alpha * max_range
     return out
@@ -76,13 +122,14 @@ def cast_geometry(origin, heading: float, angles, max_range: float, edges: np.nd
     """Like `cast`, vectorized: true ranges against polygon `edges` and `circles`.
 
     `edges` is an (n, 4) array of world segments (x0, y0, x1, y1), `circles` an (m, 3) array
-    (x, y, radius); returns inf where no ray hits within `max_range`. The reference cast of
-    one laser (`kernels.cast_many` returns the same, bit for bit, for many lasers at once).
+    (x, y, radius); returns inf where no ray hits within `max_range`. The rays point along
+    `ray_directions`. The reference cast of one laser (`kernels.cast_many` returns the same,
+    bit for bit, for many lasers at once).
     """
     ox, oy = float(origin[0]), float(origin[1])
-    t = heading + np.asarray(angles, dtype=float)
-    dx, dy = np.cos(t)[:, None], np.sin(t)[:, None]
-    best = np.full(len(t), np.inf)
+    dx, dy = ray_directions(heading, angles)
+    dx, dy = dx[:, None], dy[:, None]
+    best = np.full(len(dx), np.inf)
     if len(edges):
         px, py = edges[:, 0] - ox, edges[:, 1] - oy
         ex, ey = edges[:, 2] - edges[:, 0], edges[:, 3] - edges[:, 1]

@@ -178,6 +178,8 @@ class BoxPushWorld(World):
     #: An action takes effect only when the world ticks, so no reading within a control tick
     #: sees it (the runtime may then tick the team's members in any order within a tick).
     deferred_actions = True
+    #: Every action is continuous: no robot is ever busy with a one-shot action.
+    never_busy = True
 
     def __init__(self, params: dict[str, Any], agents: list[AgentSlot]) -> None:
         super().__init__(params, agents)
