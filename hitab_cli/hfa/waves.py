@@ -120,9 +120,12 @@ class _Kept:
                     inst.last_features = row
                     if nxt != state and not inst.forced:
                         inst.enter(nxt)
-                        moved.append((inst, key))
-                        pulse.append(inst)
-                    elif inst in fresh:
+                        if inst.state != state:
+                            moved.append((inst, key))
+                            pulse.append(inst)
+                            continue
+                        # Done (Failed) from Start: back in Start, which idles as before
+                    if inst in fresh:
                         pulse.append(inst)
                     elif counts:
                         inst.counter = inst.counter + 1 if behavior == "IncrementCounter" else 0
@@ -350,5 +353,8 @@ def _decide(team: "Team", first: HFAInstance, rows: list[tuple]) -> list[str]:
     else:
         nexts = tf.decide_many(rows)
     states = adef.states
-    return [nxt if nxt in states else state for nxt in nexts]
+    known = tf.__dict__.get("_in_states")  # (states, whether every target is one of them)
+    if known is None or known[0] is not states:
+        known = tf.__dict__["_in_states"] = (states, tf.targets() <= set(states))
+    return nexts if known[1] else [nxt if nxt in states else state for nxt in nexts]
 

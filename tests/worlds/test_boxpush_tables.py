@@ -115,3 +115,22 @@ def test_a_table_before_the_first_reset_reads_once_there_is_one():
         table()
     world.reset(3)
     assert exact(table()) == exact(readings(world, "laser.distance"))
+
+
+@pytest.mark.parametrize("squads", [1, 4])
+def test_the_bumper_read_through_chipmunk_directly_equals_the_plain_queries(squads):
+    world = make(squads)
+    world.reset(3)
+    flockbots = [a for a, r in world.robots.items() if r["slot"].kind == "Flockbot"]
+    pressed = []
+    for tick in range(60):
+        drive(world, tick)
+        world.tick()
+        fast = {a: world.read(a, "bump") for a in flockbots}
+        reach = world.params["flockbot.bump_reach"]
+        plain = {a: "true" if world._bumper_pressed(
+            world.robots[a]["body"], sim.pymunk.ShapeFilter(group=world.robots[a]["group"]),
+            reach) else "false" for a in flockbots}
+        assert fast == plain
+        pressed += [a for a, v in fast.items() if v == "true"]
+    assert pressed  # the Flockbots reach the box: some bumpers were pressed

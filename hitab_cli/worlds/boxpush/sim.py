@@ -26,12 +26,14 @@ from hitab_cli.worlds.boxpush.catalog import CATALOG
 from hitab_cli.worlds.catalog import suggest
 
 
-try:  # pymunk's cffi library: the fast path of BoxPushWorld.tick (see there)
+try:  # pymunk's cffi library: the fast paths of BoxPushWorld.tick and _bumped (see there)
+    from pymunk._chipmunk import ffi as _ffi
     from pymunk._chipmunk import lib as _cp
 
     pymunk.Body()._body  # noqa: B018 - the handle attribute the fast path relies on
+    pymunk.Space()._space  # noqa: B018
 except (ImportError, AttributeError):  # pragma: no cover - another pymunk layout
-    _cp = None
+    _cp = _ffi = None
 
 try:  # pymunk's batch reads: every body's position and angle in one call
     from pymunk import batch as _batch
@@ -339,6 +341,7 @@ class BoxPushWorld(World):
         self._row_cache: dict[str, np.ndarray] = {}
         self._odometry_now: dict[str, float] | None = None
         self._body_buffer = _batch.Buffer() if _batch is not None else None
+        self._query_info = _ffi.new("cpPointQueryInfo *") if _ffi is not None else None
         self._pioneers = [rid for rid, r in self.robots.items() if r["slot"].kind == "Pioneer"]
         self._pioneer_row = {rid: i for i, rid in enumerate(self._pioneers)}
         self._pioneer_bodies = [self.robots[a]["body"] for a in self._pioneers]
@@ -562,10 +565,10 @@ class BoxPushWorld(World):
         body = robot["body"]
         filt = pymunk.ShapeFilter(group=robot["group"])
         reach = self.params["flockbot.bump_reach"]
-        # Anything within `reach` of a point on the rim is within radius + reach of the centre,
-        # so when nothing is, no bumper point can be pressed (one query instead of five).
         if not self.batched:
             pressed = self._bumper_pressed(body, filt, reach)
+        elif _cp is not None:
+            pressed = self._bumped_fast(body, filt, reach)
         elif self.space.point_query_nearest(body.position, FLOCKBOT_RADIUS + reach,
                                             filt) is None:
             pressed = False
@@ -573,6 +576,27 @@ class BoxPushWorld(World):
             pressed = self._bumper_pressed(body, filt, reach)
         robot["bump"] = (self.ticks, pressed)
         return pressed
+
+    def _bumped_fast(self, body, filt, reach: float) -> bool:
+        """`_bumper_pressed` with one query first: anything within `reach` of a point on the
+        rim is within radius + reach of the centre, so when nothing is, no bumper point can
+        be pressed. The same chipmunk queries as `Space.point_query_nearest`, without its
+        Python objects, on the pose of this step's batch read where there is one."""
+        read = self._read_bodies()
+        if read is not None:
+            x, y, h = read[self._body_row[body]].tolist()
+        else:
+            (x, y), h = body.position, body.angle
+        query, space, info, null = _cp.cpSpacePointQueryNearest, self.space._space, \
+            self._query_info, _ffi.NULL
+        if query(space, (x, y), FLOCKBOT_RADIUS + reach, filt, info) == null:
+            return False
+        for a in (-BUMP_ARC, -BUMP_ARC / 2, 0.0, BUMP_ARC / 2, BUMP_ARC):
+            t = h + a
+            pt = (x + FLOCKBOT_RADIUS * math.cos(t), y + FLOCKBOT_RADIUS * math.sin(t))
+            if query(space, pt, reach, filt, info) != null:
+                return True
+        return False
 
     def _bumper_pressed(self, body, filt, reach: float) -> bool:
         for a in (-BUMP_ARC, -BUMP_ARC / 2, 0.0, BUMP_ARC / 2, BUMP_ARC):
