@@ -2,9 +2,11 @@
 
 1. a learned tree's compiled decision vs scikit-learn `predict` on one row;
 2. team ticks per second for about 10, 100, 1000 and 3000 team members, without physics
-   (the runtime against a world that answers at once) and with it (the box-pushing swarm);
-3. simulated seconds per wall second of the swarm at K = 10, 100 and 333 squads, and the
-   share of boxes pushed 2.5 m within alpha;
+   (the runtime against a world that answers at once) and with it (the box-pushing swarm),
+   and the tick in waves against the depth-first tick;
+3. simulated seconds per wall second of the swarm at K = 10, 100 and 333 squads (333: the
+   median of 5 episodes, pinned to one core), and the share of boxes pushed 2.5 m within
+   alpha;
 4. `hitab run` of 40 penalty episodes with 1 and 2 workers;
 5. `hitab check specs/` start-up against `python -c "import typer"`.
 
@@ -245,7 +247,7 @@ def main(argv: list[str] | None = None) -> int:
 
     with one_core() as pinned:
         for k in ([10, 30] if quick else [10, 100, 333]):
-            runs = sorted((swarm.run_swarm(lib, k, 101) for _ in range(1 if k < 333 else 3)),
+            runs = sorted((swarm.run_swarm(lib, k, 101) for _ in range(1 if k < 333 else 5)),
                           key=lambda r: r.speed)
             r = runs[len(runs) // 2]
             ok = r.metrics["squads_succeeded"]

@@ -96,6 +96,12 @@ class AutomatonDef:
     def state_names(self) -> list[str]:
         return list(self.states)
 
+    def stays(self, state: str) -> bool:
+        """Whether the learned transition of `state` always stays in it (all its samples did),
+        so deciding there reads no features."""
+        tf = self.learned.get(state)
+        return tf is not None and getattr(tf, "kind", "") == "constant" and tf.target == state
+
     def feature_specs(self):
         """The features as the learner sees them (`hitab_cli.learn.features.FeatureSpec`)."""
         from hitab_cli.learn.features import FeatureSpec
@@ -477,12 +483,16 @@ class HFAInstance(Instance):
         return None
 
     def tick(self) -> None:
-        """One Moore step: transition (unless the demonstrator drives it), then pulse."""
-        values = self.last_features = self.features()
-        if not self.forced:
-            nxt = self.decide(values)
-            if nxt != self.state:
-                self.enter(nxt)
+        """One Moore step: transition (unless the demonstrator drives it), then pulse. A state
+        whose learned transition always stays needs no features (`last_features` is None)."""
+        if not self.forced and self.adef.stays(self.state):
+            self.last_features = None
+        else:
+            values = self.last_features = self.features()
+            if not self.forced:
+                nxt = self.decide(values)
+                if nxt != self.state:
+                    self.enter(nxt)
         self.pulse()
 
     def pulse(self) -> None:

@@ -112,8 +112,7 @@ class _Kept:
                 insts = list(group)
                 first = insts[0]
                 state = first.state
-                rows = _features(team, first.adef, insts)
-                nexts = _decide(team, first, rows)
+                rows, nexts = _rows_and_nexts(team, first, insts)
                 behavior = first.adef.states[state].behavior
                 counts = behavior in ("IncrementCounter", "ResetCounter")
                 for inst, row, nxt in zip(insts, rows, nexts):
@@ -278,9 +277,8 @@ def _hfa_wave(team: "Team", insts: list[HFAInstance]) -> list[HFAInstance]:
             group.append(inst)
     for group in groups.values():
         first = group[0]
-        rows = _features(team, first.adef, group)
         state = first.state
-        nexts = _decide(team, first, rows)
+        rows, nexts = _rows_and_nexts(team, first, group)
         for inst, row, nxt in zip(group, rows, nexts):
             inst.last_features = row
             if nxt != state and not inst.forced:
@@ -318,6 +316,20 @@ def _pulse_new(inst: HFAInstance) -> Any:
         inst.agent.team.idle(inst.agent)
         return None
     return inst._child(inst.state)
+
+
+def _rows_and_nexts(team: "Team", first: HFAInstance, group: list[HFAInstance]
+                    ) -> tuple[list, list[str]]:
+    """The features of the instances in `group` (one automaton, one state) and the states
+    they decide on; none read in a state that always stays (see `HFAInstance.tick`)."""
+    state = first.state
+    if first.adef.stays(state):
+        # all stay, forced or not: a forced instance reads its features (a demonstrator
+        # may switch it, and its sample needs them)
+        return [None if not inst.forced else inst.features() for inst in group], \
+            [state] * len(group)
+    rows = _features(team, first.adef, group)
+    return rows, _decide(team, first, rows)
 
 
 def _features(team: "Team", adef, group: list[HFAInstance]) -> list[tuple]:

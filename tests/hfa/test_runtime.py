@@ -388,3 +388,24 @@ team { robot r: Bot runs A }
     # (counting does not), so only the one-shot kick is sent each time it is entered
     assert [a for _, a, _ in env.acts] == ["kick", "kick", "walk"]
     assert team.agents["r"].current.state == "Walk"
+
+
+def test_a_state_whose_learned_transition_always_stays_reads_no_features(tmp_path):
+    from hitab_cli.learn.compiled import ConstantTransition
+
+    team, env = team_from(tmp_path, STICKY)
+    reads = []
+    read = env.read
+    env.read = lambda agent, sensor, args=(): reads.append(sensor) or read(agent, sensor, args)
+    adef = team.program.automaton("A")
+    env.set("r", "dist", 0.1)
+    adef.learned["Walk"] = ConstantTransition("Walk")  # never leaves Walk
+    team.start()
+    for _ in range(3):
+        team.tick()
+    hfa = team.agents["r"].current
+    assert hfa.state == "Walk" and hfa.last_features is None
+    assert reads == ["dist"]  # once, in Start; in Walk it reads nothing
+    adef.learned["Walk"] = ConstantTransition("Turn")  # always leaves: it reads and decides
+    team.tick()
+    assert hfa.state == "Turn" and hfa.last_features == (0.1,) and reads == ["dist"] * 2
