@@ -139,6 +139,8 @@ def _episode(recipe: Recipe, i: int, seed: int) -> tuple[int, EpisodeResult]:
     return i, run_episode(_setup_for(recipe), seed)
 
 
+
+
 def run_batch(seeds: Sequence[int], *, setup: Setup | None = None, recipe: Recipe | None = None,
               workers: int = 1, scheduler: str | None = None, progress: Progress | None = None,
               frames: list | None = None) -> list[EpisodeResult]:
@@ -200,7 +202,7 @@ def _run_local(recipe: Recipe, tasks: list[tuple[int, int]], workers: int,
     """Run `tasks` on `workers` local processes, reporting each episode as it finishes.
 
     On Linux the workers are forked: they start in milliseconds with the Setup already built
-    (seeded into the cache first), and a process pool hands out one episode at a time.
+    (seeded into the cache first), and this process is one of them (`_run_forked`).
     Elsewhere joblib's loky starts fresh interpreters, which build the Setup from the recipe.
     (joblib's own fork backend returns whole batches only, which cost a third of the gain.)
     """
@@ -228,22 +230,79 @@ def _forks() -> bool:
 
 def _run_forked(recipe: Recipe, tasks: list[tuple[int, int]], workers: int,
                 done: list, progress: Progress | None, setup: Setup | None) -> None:
+    """`tasks` on this process and `workers - 1` forked ones, which inherit the Setup: each
+    takes the next episode from a shared counter when it is free, the forked ones send each
+    result back as it is done. This process never waits idle, and no worker start-up or
+    hand-out goes through a pool."""
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    from concurrent.futures.process import BrokenProcessPool
+    from multiprocessing.connection import wait
 
     if setup is None:
-        _setup_for(recipe)
-    else:
-        with _SETUPS_LOCK:
-            _SETUPS[recipe.digest] = setup
+        setup = _setup_for(recipe)
+    with _SETUPS_LOCK:
+        _SETUPS[recipe.digest] = setup
+    ctx = multiprocessing.get_context("fork")
+    taken = ctx.Value("i", 0)
+    results = ctx.SimpleQueue()
+    children = [ctx.Process(target=_drain, args=(j, recipe.digest, tasks, taken, results),
+                            daemon=True) for j in range(workers - 1)]
+    for child in children:
+        child.start()
+    running = dict(enumerate(children))  # the children that have not said they are done
+
+    def collect(block: bool) -> None:
+        while not results.empty() or (block and running):
+            if results.empty():
+                ready = wait([results._reader] + [c.sentinel for c in running.values()])
+                if results._reader not in ready and results.empty():
+                    dead = [c for c in running.values() if not c.is_alive()]
+                    if dead:
+                        raise ClusterError(f"a worker process died (exit code "
+                                           f"{dead[0].exitcode})")
+                    continue
+            kind, payload = results.get()
+            if kind == "episode":
+                _finish(payload, done, progress)
+            elif kind == "error":
+                raise payload
+            else:
+                running.pop(payload, None)
+
     try:
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as ex:
-            futures = [ex.submit(_episode, recipe, i, s) for i, s in tasks]
-            for future in as_completed(futures):
-                _finish(future.result(), done, progress)
-    except BrokenProcessPool as exc:
-        raise ClusterError(f"a worker process died: {exc}") from None
+        while (k := _take(taken, len(tasks))) is not None:
+            i, seed = tasks[k]
+            _finish((i, run_episode(setup, seed)), done, progress)
+            collect(block=False)
+        collect(block=True)
+    finally:
+        for child in running.values():
+            child.terminate()
+        for child in children:
+            child.join()
+
+
+def _take(taken, n: int) -> int | None:
+    """The index of the next task nobody has taken, or None when all are."""
+    with taken.get_lock():
+        k = taken.value
+        if k >= n:
+            return None
+        taken.value = k + 1
+        return k
+
+
+def _drain(j: int, digest: str, tasks: list[tuple[int, int]], taken, results) -> None:
+    """Forked worker `j`: run the next untaken task until none is left, sending each
+    result, then say it is done."""
+    try:
+        setup = _SETUPS[digest]
+        while (k := _take(taken, len(tasks))) is not None:
+            i, seed = tasks[k]
+            results.put(("episode", (i, run_episode(setup, seed))))
+    except BaseException as exc:  # the parent raises it, as a pool would
+        results.put(("error", exc))
+    else:
+        results.put(("done", j))
 
 
 def _run_dask(recipe: Recipe, tasks: list[tuple[int, int]], address: str,

@@ -131,6 +131,42 @@ def test_two_workers_give_the_serial_results_in_seed_order(penalty, serial):
     assert sorted(r.seed for r in seen) == sorted(seeds)
 
 
+def test_three_workers_share_the_episodes_and_give_the_serial_results(penalty, serial):
+    seeds, expected = serial
+    results = run_batch(seeds, setup=penalty[0], recipe=penalty[1], workers=3)
+    assert data(results) == expected
+
+
+def _in_workers_only(monkeypatch, what):
+    """Make `run_episode` do `what(seed)` in forked workers (this process runs as before)."""
+    import hitab_cli.session.batch as batch
+
+    parent, real = os.getpid(), batch.run_episode
+
+    def run_episode(setup, seed, *args):
+        if os.getpid() != parent:
+            what(seed)
+        return real(setup, seed, *args)
+
+    monkeypatch.setattr(batch, "run_episode", run_episode)
+
+
+def test_an_episode_that_fails_on_a_worker_fails_the_run_as_it_would_here(penalty,
+                                                                          monkeypatch):
+    def fail(seed):
+        raise HitabError(f"no episode {seed}")
+
+    _in_workers_only(monkeypatch, fail)
+    with pytest.raises(HitabError, match="no episode"):
+        run_batch(episode_seeds(7, 12), recipe=penalty[1], workers=2)
+
+
+def test_a_worker_that_dies_is_a_clear_error(penalty, monkeypatch):
+    _in_workers_only(monkeypatch, lambda seed: os._exit(3))
+    with pytest.raises(ClusterError, match="a worker process died.*exit code 3"):
+        run_batch(episode_seeds(7, 12), recipe=penalty[1], workers=2)
+
+
 def test_fresh_interpreter_workers_give_the_serial_results(penalty, serial, monkeypatch):
     # Where processes cannot fork, joblib's loky starts fresh interpreters that build the
     # Setup from the recipe alone.
