@@ -134,3 +134,20 @@ def test_the_bumper_read_through_chipmunk_directly_equals_the_plain_queries(squa
         assert fast == plain
         pressed += [a for a, v in fast.items() if v == "true"]
     assert pressed  # the Flockbots reach the box: some bumpers were pressed
+
+
+def test_an_action_checked_once_is_carried_out_alike_and_a_changed_one_is_checked_again():
+    world = make(2)
+    world.reset(1)
+    args = {"speed": 0.4}
+    for agent in ("l1", "r2"):
+        world.act(agent, "drive", args)
+    assert world.robots["l1"]["speed"] == 0.4 * world.robots["l1"]["factor"]
+    assert world.robots["r2"]["speed"] == 0.4 * world.robots["r2"]["factor"]
+    args["speed"] = float("nan")  # the same dict, changed: checked again, and refused
+    with pytest.raises(WorldError, match="finite"):
+        world.act("l2", "drive", args)
+    with pytest.raises(WorldError, match="no argument 'sped'"):
+        world.act("l2", "drive", {"sped": 0.4})
+    world.act("l1", "stop", {})
+    assert world.robots["l1"]["speed"] == 0.0

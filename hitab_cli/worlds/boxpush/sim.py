@@ -342,6 +342,9 @@ class BoxPushWorld(World):
         self._odometry_now: dict[str, float] | None = None
         self._body_buffer = _batch.Buffer() if _batch is not None else None
         self._query_info = _ffi.new("cpPointQueryInfo *") if _ffi is not None else None
+        #: (kind, action, id(args)) -> (args, their items, speed or None): checked actions;
+        #: holding the args keeps their id from being reused
+        self._acts_checked: dict[tuple, tuple] = {}
         self._pioneers = [rid for rid, r in self.robots.items() if r["slot"].kind == "Pioneer"]
         self._pioneer_row = {rid: i for i, rid in enumerate(self._pioneers)}
         self._pioneer_bodies = [self.robots[a]["body"] for a in self._pioneers]
@@ -919,6 +922,12 @@ class BoxPushWorld(World):
         if last is not None and last[1] is args and last[0] == action \
                 and _same_items(args, last[2]):
             return
+        if robot is not None:
+            # The same action with the same args as some robot of the kind before: checked.
+            known = self._acts_checked.get((robot["slot"].kind, action, id(args)))
+            if known is not None and known[0] is args and _same_items(args, known[1]):
+                self._apply_act(robot, action, args, known[1], known[2])
+                return
         given = args
         slot = self._agent(agent)
         actions = CATALOG.kinds[slot.kind].actions
@@ -932,9 +941,8 @@ class BoxPushWorld(World):
             raise WorldError(f"action {action!r} has no argument {name!r}"
                              f"{suggest(name, actions[action].args)}")
         robot = self.robots[agent]
-        if action == "stop":
-            robot["speed"] = 0.0
-        else:
+        speed = None
+        if action != "stop":
             if "speed" not in args:
                 raise WorldError("action 'drive' needs a speed (m/s)")
             try:
@@ -943,11 +951,20 @@ class BoxPushWorld(World):
                 raise WorldError(f"drive speed must be a number, got {args['speed']!r}") from None
             if not math.isfinite(speed):
                 raise WorldError(f"drive speed must be finite, got {speed!r}")
-            robot["speed"] = speed * robot["factor"]
+        items = tuple(args.items())
+        if len(self._acts_checked) >= 4096:  # callers that send a new dict every time
+            self._acts_checked.clear()
+        self._acts_checked[(slot.kind, action, id(given))] = (given, items, speed)
+        self._apply_act(robot, action, given, items, speed)
+
+    def _apply_act(self, robot: dict[str, Any], action: str, given: dict[str, Any],
+                   items: tuple, speed: float | None) -> None:
+        """Carry out a checked action: drive at `speed` (m/s, None to stop)."""
+        robot["speed"] = 0.0 if speed is None else speed * robot["factor"]
         self._speeds[robot["index"]] = robot["speed"]
         self._drive = None
         robot["action"] = action
-        robot["last_act"] = (action, given, tuple(args.items()))
+        robot["last_act"] = (action, given, items)
 
     # ----- stepping -----------------------------------------------------------------------
 
