@@ -80,6 +80,9 @@ def make_team_world(setup: Setup, seed: int | None):
     slots = [AgentSlot(r.name, r.kind, r.at, r.squad) for r in team.robots()]
     world = make_world(setup.world, slots, setup.spec_params, setup.overrides, {"seed": seed})
     world.reset(seed)
+    warm_up = getattr(world, "warm_up", None)
+    if warm_up is not None:  # e.g. compiled code loaded now rather than on the first tick
+        warm_up()
     team.env = world
     return team, world
 

@@ -255,6 +255,13 @@ class BoxPushWorld(World):
             slots[slot.id] = AgentSlot(slot.id, slot.kind, at, slot.squad)
         return slots
 
+    def warm_up(self) -> None:
+        """Load the laser kernels now (the first scan would): importing numba and loading the
+        compiled kernels takes about half a second, a first compile after installing
+        about ten."""
+        if self.batched:
+            _kernels().warm_up()
+
     def _agent(self, agent: str) -> AgentSlot:
         slot = self._slots.get(agent)
         if slot is None:
