@@ -138,7 +138,8 @@ class _Kept:
                 self._drop(inst)
             for inst in pulse:
                 fresh.discard(inst)
-                reached = _pulse(team, inst)
+                reached: list[HFAInstance] = []
+                _pulse(team, inst, reached)
                 if reached:
                     self.below[inst] = reached
                     self._add(reached, d + 1)
@@ -147,24 +148,14 @@ class _Kept:
             waves.pop()
 
 
-def _pulse(team: "Team", inst: HFAInstance) -> list[HFAInstance]:
-    """`HFAInstance.pulse` of an automaton in a wave: the automata it reaches."""
+def _pulse(team: "Team", inst: HFAInstance, insts: list[HFAInstance]) -> None:
+    """`HFAInstance.pulse` of an automaton in a wave: the automata it reaches go in `insts`."""
     child = inst.children.get(inst.state)
     if child is None:
         child = _pulse_new(inst)
         if child is None:
-            return []
-    cls = child.__class__
-    if cls is HFAInstance:
-        return [child]
-    reached: list[HFAInstance] = []
-    if cls is JointInstance:
-        _joint(team, child, reached)
-    elif cls is AtomicInstance:
-        _act(team, child)
-    else:
-        child.pulse()
-    return reached
+            return
+    _run(team, child, insts)
 
 
 def _reach(team: "Team", agents, insts: list[HFAInstance]) -> None:
@@ -176,15 +167,21 @@ def _reach(team: "Team", agents, insts: list[HFAInstance]) -> None:
         cur = agent.current
         if cur is None or (busy is not None and not agent.is_controller and busy(agent.name)):
             continue
-        cls = cur.__class__
-        if cls is HFAInstance:
-            insts.append(cur)
-        elif cls is JointInstance:
-            _joint(team, cur, insts)
-        elif cls is AtomicInstance:
-            _act(team, cur)
-        else:
-            cur.pulse()
+        _run(team, cur, insts)
+
+
+def _run(team: "Team", behavior: Any, insts: list[HFAInstance]) -> None:
+    """Pulse a running behavior: an automaton goes in `insts` (the next wave), a joint
+    behavior reaches its subordinates, an atomic behavior acts."""
+    cls = behavior.__class__
+    if cls is HFAInstance:
+        insts.append(behavior)
+    elif cls is JointInstance:
+        _joint(team, behavior, insts)
+    elif cls is AtomicInstance:
+        _act(team, behavior)
+    else:
+        behavior.pulse()
 
 
 def _joint(team: "Team", joint: JointInstance, insts: list[HFAInstance]) -> None:
@@ -285,20 +282,7 @@ def _hfa_wave(team: "Team", insts: list[HFAInstance]) -> list[HFAInstance]:
                 inst.enter(nxt)
     children: list[HFAInstance] = []
     for inst in insts:
-        child = inst.children.get(inst.state)
-        if child is None:
-            child = _pulse_new(inst)
-            if child is None:
-                continue
-        cls = child.__class__
-        if cls is HFAInstance:
-            children.append(child)
-        elif cls is JointInstance:
-            _joint(team, child, children)
-        elif cls is AtomicInstance:
-            _act(team, child)
-        else:
-            child.pulse()
+        _pulse(team, inst, children)
     return children
 
 

@@ -182,19 +182,27 @@ class NeverBusyEnv(WaveEnv):
     never_busy = True
 
 
+def _both_ticks(tmp_path, env_class, squads: int, run) -> dict[bool, object]:
+    """`run(team, env)` for the SWARM team ticking depth first (False) and in waves (True)."""
+    plain, _ = team_from(tmp_path, SWARM)
+    out = {}
+    for batched in (False, True):
+        env = env_class()
+        team = Team(plain.program, env, squads=squads)
+        team.batched = batched
+        out[batched] = run(team, env)
+    return out
+
+
 @pytest.mark.parametrize("seed, busy, env_class", [
     (1, 0.0, WaveEnv), (2, 0.1, WaveEnv), (3, 0.3, WaveEnv),
     # never busy: the waves are kept from tick to tick
     (4, 0.0, NeverBusyEnv), (5, 0.0, NeverBusyEnv), (6, 0.0, NeverBusyEnv)])
 def test_waves_take_the_same_steps_as_depth_first(tmp_path, seed, busy, env_class):
-    plain, _ = team_from(tmp_path, SWARM)
-    runs = {}
-    for batched in (False, True):
-        env = env_class()
-        team = Team(plain.program, env, squads=7)
-        team.batched = batched
-        runs[batched] = _drive(team, env, 60, seed, busy)
-        assert team.uses_waves is batched
+    runs = _both_ticks(tmp_path, env_class, 7,
+                       lambda team, env: (_drive(team, env, 60, seed, busy), team.uses_waves))
+    assert runs[False][1] is False and runs[True][1] is True
+    runs = {batched: trace for batched, (trace, _) in runs.items()}
     assert runs[True] == runs[False]
     states = {s for _, insts in runs[True] for _, s in insts if s}
     assert len(states) > 20  # the run went through many states, not a few
@@ -287,12 +295,9 @@ def test_conditions_over_columns_equal_conditions_row_by_row():
 
 @pytest.mark.parametrize("env_class", [WaveEnv, NeverBusyEnv])
 def test_members_given_other_behaviors_between_ticks_go_on_as_depth_first(tmp_path, env_class):
-    plain, _ = team_from(tmp_path, SWARM)
-    runs, used = {}, {}
-    for batched in (False, True):
-        env = env_class()
-        team = Team(plain.program, env, squads=4)
-        team.batched = batched
+    used = {}
+
+    def run(team, env):
         trace = _drive(team, env, 8, 5)
         # a member set to run something else (what its controller's joint behavior gave it
         # is gone): what the waves remember of the tree is made anew
@@ -302,26 +307,23 @@ def test_members_given_other_behaviors_between_ticks_go_on_as_depth_first(tmp_pa
         team.agents["a[2]"].run("Turn")
         team.agents["a[2]"].dummy = "Turn"
         team.roots.append(team.agents["a[2]"])
-        used[batched] = team.uses_waves
-        trace += _drive(team, env, 8, 7, start=False)
-        runs[batched] = trace
+        used[team.batched] = team.uses_waves
+        return trace + _drive(team, env, 8, 7, start=False)
+
+    runs = _both_ticks(tmp_path, env_class, 4, run)
     assert runs[True] == runs[False]
     assert used == {False: False, True: False}
     assert ("b[3]", [("walk", [("speed", 0.1)])]) in runs[True][8][0]
 
 
 def test_a_state_switched_between_ticks_goes_on_as_depth_first(tmp_path):
-    plain, _ = team_from(tmp_path, SWARM)
-    runs = {}
-    for batched in (False, True):
-        env = NeverBusyEnv()
-        team = Team(plain.program, env, squads=4)
-        team.batched = batched
+    def run(team, env):
         trace = _drive(team, env, 8, 8)
         # as a demonstrator does: the pair's automaton is switched by hand
         team.agents["pair[2]"].current.enter("Counting")
-        trace += _drive(team, env, 8, 9, start=False)
-        runs[batched] = trace
+        return trace + _drive(team, env, 8, 9, start=False)
+
+    runs = _both_ticks(tmp_path, NeverBusyEnv, 4, run)
     assert runs[True] == runs[False]
 
 

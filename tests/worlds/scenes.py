@@ -1,10 +1,22 @@
-"""Laser test scenes shared by the laser and kernel tests."""
+"""Test scenes shared by the box-pushing world's tests: laser geometry, squads of robots."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
+
+from hitab_cli.worlds import AgentSlot
+
+
+def squad_slots(k: int) -> list[AgentSlot]:
+    """Squads 1..k of two Flockbots and a Pioneer: l1, r1, p1, l2, ..."""
+    out = []
+    for s in range(1, k + 1):
+        out += [AgentSlot(f"l{s}", "Flockbot", "left", s),
+                AgentSlot(f"r{s}", "Flockbot", "right", s),
+                AgentSlot(f"p{s}", "Pioneer", "middle", s)]
+    return out
 
 
 def same_bits(a: np.ndarray, b: np.ndarray) -> bool:

@@ -17,9 +17,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hitab_cli.worlds import AgentSlot, make_world
+from hitab_cli.worlds import make_world
 from hitab_cli.worlds.boxpush import kernels, laser
-from tests.worlds.scenes import box_edges, pusher_scene, random_scene, same_bits
+from tests.worlds.scenes import box_edges, pusher_scene, random_scene, same_bits, squad_slots
 
 RAYS = laser.ray_angles(181)
 
@@ -91,14 +91,6 @@ def assert_casts(origins, headings, angles, max_range, edges, circles, owners=No
             assert_same_bits(kernels.cast_many_py(*args, reach=reach), cut, "plain Python cut")
     return want
 
-
-def squad_slots(k: int) -> list[AgentSlot]:
-    out = []
-    for s in range(1, k + 1):
-        out += [AgentSlot(f"l{s}", "Flockbot", "left", s),
-                AgentSlot(f"r{s}", "Flockbot", "right", s),
-                AgentSlot(f"p{s}", "Pioneer", "middle", s)]
-    return out
 
 
 def squad_world(k: int, seed: int):

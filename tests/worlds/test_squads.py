@@ -8,14 +8,8 @@ import pytest
 
 from hitab_cli.errors import WorldError
 from hitab_cli.worlds import AgentSlot, make_world
+from tests.worlds.scenes import squad_slots
 
-
-def squad_slots(k: int) -> list[AgentSlot]:
-    out = []
-    for s in range(1, k + 1):
-        out += [AgentSlot(f"l{s}", "Flockbot", "left", s), AgentSlot(f"r{s}", "Flockbot", "right", s),
-                AgentSlot(f"p{s}", "Pioneer", "middle", s)]
-    return out
 
 
 def world(k: int, **params):
