@@ -91,10 +91,20 @@ class AutomatonDef:
     classifier: str = "tree"
     classifier_settings: dict[str, Any] = field(default_factory=dict)
     learned: dict[str, Any] = field(default_factory=dict)  # state -> TransitionFunction
+    _targets: dict[int, tuple[Any, bool]] = field(default_factory=dict, repr=False,
+                                                  compare=False)
 
     @property
     def state_names(self) -> list[str]:
         return list(self.states)
+
+    def targets_states(self, tf: Any) -> bool:
+        """Whether every state transition function `tf` can return is one of this
+        automaton's (so its decisions need no check)."""
+        got = self._targets.get(id(tf))
+        if got is None or got[0] is not tf:  # holding tf keeps its id from being reused
+            got = self._targets[id(tf)] = (tf, tf.targets() <= set(self.states))
+        return got[1]
 
     def stays(self, state: str) -> bool:
         """Whether the learned transition of `state` always stays in it (all its samples did),
@@ -202,6 +212,34 @@ class Program:
                                     v.value if isinstance(v, m.Quantity) else str(v))
         return AutomatonDef(decl.name, kind, dict(index.params.get(decl.name, {})), states,
                             features, rules, classifier, settings)
+
+
+def _sensor_reading(decl: m.SensorFeature) -> tuple[list[tuple[bool, Any]], tuple | None,
+                                                   bool, float | None]:
+    """How a sensor feature is read: its sensor arguments, each (is a parameter, its name or
+    value), all of them when none is a parameter (else None), whether it is categorical, and
+    the scale of its unit (None: none)."""
+    template: list[tuple[bool, Any]] = []
+    for a in decl.sensor.args:
+        v = a.value
+        if isinstance(v, m.Ident):
+            template.append((True, v.name))
+        elif isinstance(v, m.Quantity):
+            template.append((False, to_si(v.value, v.unit)))
+        else:
+            template.append((False, str(v)))
+    fixed = tuple(v for _, v in template) if not any(b for b, _ in template) else None
+    unit = decl.type.unit
+    return (template, fixed, decl.type.kind == "categorical",
+            UNITS[unit][1] if unit in UNITS else None)
+
+
+#: An all/any/count aggregate's value from its subordinates' results.
+_FOLDS: dict[str, Callable[[Any], Any]] = {
+    "all": lambda results: "true" if all(results) else "false",
+    "any": lambda results: "true" if any(results) else "false",
+    "count": lambda results: float(sum(results)),
+}
 
 
 def _condition_refs(cond: m.Condition | None) -> list[m.Ref]:
@@ -792,17 +830,12 @@ class Team:
         """A sensor feature of many agents from the world's `sensor_table`, if it has one
         (`one` reads it for one agent, as a check the first time)."""
         table_of = getattr(self.env, "sensor_table", None)
-        if table_of is None or decl.sensor is None or any(
-                isinstance(a.value, m.Ident) for a in decl.sensor.args):
+        if table_of is None or decl.sensor is None:
             return None
-        args = tuple(to_si(a.value.value, a.value.unit) if isinstance(a.value, m.Quantity)
-                     else str(a.value) for a in decl.sensor.args)
-        table = table_of(decl.sensor.name, args)
+        _, fixed, categorical, scale = _sensor_reading(decl)
+        table = table_of(decl.sensor.name, fixed) if fixed is not None else None
         if table is None:
             return None
-        categorical = decl.type.kind == "categorical"
-        unit = decl.type.unit
-        scale = UNITS[unit][1] if unit in UNITS else None
         checked: set[str] = set()  # agents whose reading `one` has checked
         of_kind = sum(1 for a in self.agents.values() if a.kind == kind)
 
@@ -827,7 +860,7 @@ class Team:
         """An all/any/count feature of many controllers: the condition over the columns of
         all their subordinates at once, by subordinate kind."""
         index = self.program.index
-        op = src.op
+        fold = _FOLDS[src.op]
         preds: dict[str, Any] = {}
 
         def pred_for(sub_kind: str):
@@ -870,11 +903,7 @@ class Team:
             else:
                 ends = list(accumulate(len(a.members) for a in agents))
                 parts = [results[e - len(a.members):e] for a, e in zip(agents, ends)]
-            if op == "all":
-                return ["true" if all(p) else "false" for p in parts]
-            if op == "any":
-                return ["true" if any(p) else "false" for p in parts]
-            return [float(sum(p)) for p in parts]
+            return list(map(fold, parts))
 
         return aggregate_many
 
@@ -898,19 +927,7 @@ class Team:
                 raise RuntimeError_(f"feature {decl.name!r} names no sensor")
             return missing
         sensor = decl.sensor.name
-        template = []
-        for a in decl.sensor.args:
-            v = a.value
-            if isinstance(v, m.Ident):
-                template.append((True, v.name))
-            elif isinstance(v, m.Quantity):
-                template.append((False, to_si(v.value, v.unit)))
-            else:
-                template.append((False, str(v)))
-        fixed = tuple(v for _, v in template) if not any(b for b, _ in template) else None
-        categorical = decl.type.kind == "categorical"
-        unit = decl.type.unit
-        scale = UNITS[unit][1] if unit in UNITS else None
+        template, fixed, categorical, scale = _sensor_reading(decl)
 
         def value(raw: Any) -> Any:
             if categorical:
@@ -982,18 +999,14 @@ class Team:
             return p
 
         per_agent: dict[str, list[tuple[Any, Any]]] = {}
+        fold = _FOLDS[op]
 
         def aggregate(agent: Agent, bindings: Any) -> Any:
             plan = per_agent.get(agent.name)
             if plan is None:
                 plan = per_agent[agent.name] = [(pred_for(s.kind), s.feature)
                                                 for s in agent.subs.values()]
-            results = [pred(get) for pred, get in plan]
-            if op == "all":
-                return "true" if all(results) else "false"
-            if op == "any":
-                return "true" if any(results) else "false"
-            return float(sum(results))
+            return fold([pred(get) for pred, get in plan])
 
         return aggregate
 

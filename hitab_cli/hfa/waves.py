@@ -113,8 +113,8 @@ class _Kept:
                 first = insts[0]
                 state = first.state
                 rows, nexts = _rows_and_nexts(team, first, insts)
-                behavior = first.adef.states[state].behavior
-                counts = behavior in ("IncrementCounter", "ResetCounter")
+                counts = first.adef.states[state].behavior in ("IncrementCounter",
+                                                               "ResetCounter")
                 for inst, row, nxt in zip(insts, rows, nexts):
                     inst.last_features = row
                     if nxt != state and not inst.forced:
@@ -127,7 +127,7 @@ class _Kept:
                     if inst in fresh:
                         pulse.append(inst)
                     elif counts:
-                        inst.counter = inst.counter + 1 if behavior == "IncrementCounter" else 0
+                        _pulse_new(inst)  # counts (or resets the counter) again
             for inst, key in moved:
                 del groups[key][inst]
                 new = (id(inst.adef), inst.state)
@@ -348,9 +348,8 @@ def _decide(team: "Team", first: HFAInstance, rows: list[tuple]) -> list[str]:
         nexts = [tf.decide_reference(row) for row in rows]
     else:
         nexts = tf.decide_many(rows)
+    if adef.targets_states(tf):
+        return nexts
     states = adef.states
-    known = tf.__dict__.get("_in_states")  # (states, whether every target is one of them)
-    if known is None or known[0] is not states:
-        known = tf.__dict__["_in_states"] = (states, tf.targets() <= set(states))
-    return nexts if known[1] else [nxt if nxt in states else state for nxt in nexts]
+    return [nxt if nxt in states else state for nxt in nexts]
 

@@ -98,6 +98,14 @@ def _pose(body) -> tuple[float, float, float]:
     return pos.x, pos.y, _cp.cpBodyGetAngle(handle)
 
 
+def _bumper_points(x: float, y: float, h: float):
+    """The points on a Flockbot's rim its bumper feels, from the right end of the arc
+    to the left."""
+    for a in (-BUMP_ARC, -BUMP_ARC / 2, 0.0, BUMP_ARC / 2, BUMP_ARC):
+        t = h + a
+        yield x + FLOCKBOT_RADIUS * math.cos(t), y + FLOCKBOT_RADIUS * math.sin(t)
+
+
 def _laser_origin(x: float, y: float, h: float) -> tuple[float, float, float]:
     """The laser's origin and heading on a Pioneer at (x, y) heading h."""
     return x + LASER_OFFSET * math.cos(h), y + LASER_OFFSET * math.sin(h), h
@@ -601,22 +609,12 @@ class BoxPushWorld(World):
             self._query_info, _ffi.NULL
         if query(space, (x, y), FLOCKBOT_RADIUS + reach, filt, info) == null:
             return False
-        for a in (-BUMP_ARC, -BUMP_ARC / 2, 0.0, BUMP_ARC / 2, BUMP_ARC):
-            t = h + a
-            pt = (x + FLOCKBOT_RADIUS * math.cos(t), y + FLOCKBOT_RADIUS * math.sin(t))
-            if query(space, pt, reach, filt, info) != null:
-                return True
-        return False
+        return any(query(space, pt, reach, filt, info) != null for pt in _bumper_points(x, y, h))
 
     def _bumper_pressed(self, body, filt, reach: float) -> bool:
-        for a in (-BUMP_ARC, -BUMP_ARC / 2, 0.0, BUMP_ARC / 2, BUMP_ARC):
-            t = body.angle + a
-            pt = (body.position.x + FLOCKBOT_RADIUS * math.cos(t),
-                  body.position.y + FLOCKBOT_RADIUS * math.sin(t))
-            hit = self.space.point_query_nearest(pt, reach, filt)
-            if hit is not None:
-                return True
-        return False
+        (x, y), h = body.position, body.angle
+        return any(self.space.point_query_nearest(pt, reach, filt) is not None
+                   for pt in _bumper_points(x, y, h))
 
     def _read_bodies(self) -> np.ndarray | None:
         """Every body's (x, y, angle) now, one row each (`_body_row[body]`), read from chipmunk
