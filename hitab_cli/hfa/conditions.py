@@ -14,7 +14,7 @@ from typing import Any, Callable, Mapping
 
 from hitab_cli.spec import model as m
 from hitab_cli.spec.index import FeatureInfo
-from hitab_cli.spec.units import convert
+from hitab_cli.spec.units import convert, to_si
 
 Getter = Callable[[str], Any]
 Predicate = Callable[[Getter], bool]
@@ -74,6 +74,9 @@ def _leaf(cond: m.Condition, info_of: Callable[[str], FeatureInfo],
           key_of: Callable[[m.Ref], str]) -> tuple[str, Callable[[Any], bool]]:
     """The key a one-feature condition reads and its test on that feature's value."""
     ref = cond.feature
+    if isinstance(cond, m.Within):  # a flag's time (None: not raised), a task's condition
+        limit = to_si(cond.limit.value, cond.limit.unit) + 1e-9
+        return key_of(ref) + " within", lambda t: t is not None and t <= limit
     info = info_of(ref.name)
     key = key_of(ref)
     if isinstance(cond, m.Truthy):

@@ -9,6 +9,7 @@ from typing import Any, Callable, Iterator
 
 from hitab_cli.errors import HitabError, WorldError
 from hitab_cli.hfa.runtime import Agent, HFAInstance, Program, Team
+from hitab_cli.session.task import End, TaskPlan, TaskWatch, compile_task
 from hitab_cli.spec.index import Index
 
 
@@ -22,6 +23,7 @@ class Setup:
     overrides: dict[str, Any] = field(default_factory=dict)
     applied: list[str] = field(default_factory=list)  # library entries in use
     remote: Any = None  # a RemoteWorld (hitab_cli.remote) that replaces the built-in world
+    task: TaskPlan | None = None  # the spec's task: when episodes end, what success is
 
     @property
     def index(self) -> Index:
@@ -52,6 +54,9 @@ def prepare(index: Index, sets: dict[str, str] | None = None, library=None) -> S
     cat = catalog(index.world.name)
     spec_params = {s.key: setting_value(s, cat.params[s.key].unit) for s in index.world.settings
                    if s.key in cat.params}
+    task = compile_task(index)
+    if task.limit is not None and "episode.seconds" in cat.params:
+        spec_params["episode.seconds"] = task.limit  # the task's limit is the episode's
     overrides = dict(sets or {})
     resolve_params(cat, spec_params, overrides)  # fail early on a bad --set
     program = Program(index)
@@ -60,7 +65,7 @@ def prepare(index: Index, sets: dict[str, str] | None = None, library=None) -> S
         from hitab_cli.session.library import apply_library
 
         applied = apply_library(program, library)
-    return Setup(program, index.world.name, spec_params, overrides, applied)
+    return Setup(program, index.world.name, spec_params, overrides, applied, task=task)
 
 
 def make_team_world(setup: Setup, seed: int | None):
@@ -130,25 +135,51 @@ def labels(team: Team) -> dict[str, str]:
 
 @dataclass
 class EpisodeResult:
-    """What one episode measured."""
+    """What one episode measured: success (the task's, else the world's), the world's metrics
+    at its end, when the top automaton said Done and Failed (seconds, None: never), why it
+    ended, and the world's own success test."""
 
     seed: int
     success: bool
     metrics: dict[str, Any]
     ticks: int
+    done_at: float | None = None
+    failed_at: float | None = None
+    end: str = End.LIMIT
+    world_success: bool | None = None
 
     def to_data(self) -> dict[str, Any]:
         return {"seed": self.seed, "success": self.success, "ticks": self.ticks,
-                "metrics": self.metrics}
+                "metrics": self.metrics, "done": self.done_at is not None,
+                "done_at": self.done_at, "failed": self.failed_at is not None,
+                "failed_at": self.failed_at, "end": str(self.end),
+                "world_success": self.world_success}
 
 
 def run_episode(setup: Setup, seed: int, frames: list | None = None, frame_every: int = 1,
                 size: int = 480, max_ticks: int | None = None) -> EpisodeResult:
-    """Run the team from Start until the world says the episode has finished."""
+    """Run the team from Start until the spec's task ends it (by default, with a task
+    declared: the top automaton's Done), the world finishes, or the time limit."""
     team, world = make_team_world(setup, seed)
     team.start()
-    play(team, world, frames, frame_every, size, max_ticks)
-    return EpisodeResult(seed, bool(world.success()), world.metrics(), world.ticks)
+    watch = TaskWatch(setup.task or TaskPlan(None, None, None, None, None, ()), team, world)
+    play(team, world, frames, frame_every, size, max_ticks, on_tick=watch.after_tick)
+    return finish_episode(seed, world, watch)
+
+
+def finish_episode(seed: int, world, watch: TaskWatch) -> EpisodeResult:
+    """The result of an episode that has just ended, followed by `watch`."""
+    metrics = world.metrics()
+    world_ok = bool(world.success())
+    task_ok = watch.success(metrics)
+    if watch.ended:
+        end = End.TASK
+    elif world.finished() and world.time < world.params.get("episode.seconds", 0) - 1e-9:
+        end = End.WORLD
+    else:
+        end = End.LIMIT
+    return EpisodeResult(seed, world_ok if task_ok is None else task_ok, metrics, world.ticks,
+                         watch.raised["done"], watch.raised["failed"], end, world_ok)
 
 
 def play(team, world, frames: list | None = None, frame_every: int = 1, size: int = 480,
@@ -166,7 +197,9 @@ def play(team, world, frames: list | None = None, frame_every: int = 1, size: in
             world.tick()
             if frames is not None and (t + 1) % frame_every == 0:
                 frames.append(world.render(labels(team), size))
-            if world.finished() or (on_tick is not None and on_tick(t + 1, limit)):
+            # the observer sees every tick, the last one too
+            stop = on_tick is not None and bool(on_tick(t + 1, limit))
+            if stop or world.finished():
                 break
     if frames is not None:
         frames.append(world.render(labels(team), size))

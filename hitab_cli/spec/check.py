@@ -15,6 +15,7 @@ from hitab_cli.spec import model as m
 from hitab_cli.spec.diagnostics import Diagnostic, error, warning
 from hitab_cli.spec.index import FeatureInfo, Index, Kind, suggest
 from hitab_cli.spec.parser import parse_text, read_source
+from hitab_cli.spec.tasks import FLAGS, condition_refs, metric_info, top_members
 from hitab_cli.spec.units import UNITS, dimension
 
 CLASSIFIERS = {
@@ -106,6 +107,10 @@ def _build_index(path: str, files: list[m.SpecFile], diags: list[Diagnostic]) ->
         index.team = main.teams[0]
         for extra in main.teams[1:]:
             diags.append(error("E101", "a spec has one team; this is a second", extra.span))
+    if main.tasks:
+        index.task = main.tasks[0]
+        for extra in main.tasks[1:]:
+            diags.append(error("E101", "a spec has one task; this is a second", extra.span))
     first: dict[tuple[str, str], m.Span] = {}
 
     def claim(space: str, name: str, span: m.Span) -> bool:
@@ -791,6 +796,9 @@ def _check_condition(index: Index, kind: str, cond: m.Condition, auto: m.Automat
         return _check_condition(index, kind, cond.item, auto, where, used)
     if isinstance(cond, m.Always):
         return out
+    if isinstance(cond, m.Within):
+        return [error("E117", "'within' belongs to a task's end and success conditions",
+                      cond.span)]
     ref = cond.feature
     info = index.feature_info(kind, ref.name)
     if info is None:
@@ -1047,5 +1055,95 @@ def _check_squad_member(mem) -> list[Diagnostic]:
     return out
 
 
+def check_task(index: Index) -> list[Diagnostic]:
+    """The task's member runs an automaton, its conditions name its flags and the world's
+    metrics with values and units that fit, its limit is a time."""
+    task = index.task
+    if task is None:
+        return []
+    out: list[Diagnostic] = []
+    seen: dict[str, m.Span] = {}
+    for clause, span in task.clauses:
+        if clause in seen:
+            out.append(error("E101", f"the task says '{clause}' twice (first at "
+                                     f"{seen[clause]})", span))
+        seen.setdefault(clause, span)
+    out.extend(_task_member(index, task))
+    if task.limit is not None:
+        q = task.limit
+        if dimension(q.unit) != "time" or not q.value > 0:
+            out.append(error("E108", f"limit wants a time, e.g. 'limit 40 s'; got {q}", q.span))
+    cat = _world_catalog(index)
+    if cat is None:
+        return out
+    for cond in (task.end, task.success):
+        for leaf in condition_refs(cond):
+            out.extend(_check_task_leaf(cat, leaf))
+    return out
+
+
+def _task_member(index: Index, task: m.TaskDecl) -> list[Diagnostic]:
+    """The task watches one team member that runs an automaton."""
+    if index.team is None:
+        return [error("E117", "a task needs the spec's team (the member whose automaton "
+                              "ends it)", task.span)]
+    if task.member is None:
+        tops = top_members(index)
+        if len(tops) == 1:
+            return []
+        if not tops:
+            return [error("E117", "no team member runs an automaton, so nothing can say Done; "
+                                  "give one 'runs AUTOMATON'", task.span)]
+        return [error("E117", f"several members run automata ({', '.join(t.name for t in tops)})"
+                              f"; say whose flags the task reads: 'task {task.name} for "
+                              f"{tops[0].name} {{ ... }}'", task.span)]
+    members = index.members()
+    mem = members.get(task.member)
+    span = task.member_span or task.span
+    if mem is None:
+        return [error("E100", f"no team member {task.member!r}{suggest(task.member, members)}",
+                      span)]
+    found = index.behavior(mem.kind, mem.runs.name) if mem.runs is not None else None
+    if found is None or found[0] != "automaton":
+        return [error("E117", f"{task.member} runs no automaton, so it never says Done or "
+                              f"Failed; give it 'runs AUTOMATON'", span)]
+    return []
+
+
+def _check_task_leaf(cat, leaf: m.Condition) -> list[Diagnostic]:
+    """One name of a task condition: a flag or a metric of the world, compared fittingly."""
+    ref = leaf.feature
+    info = metric_info(cat.metrics, ref.name)
+    if info is None:
+        listed = ", ".join(f"{k} ({v.unit})" if v.unit else k for k, v in cat.metrics.items())
+        return [error("E100", f"{ref.name!r} is neither a flag ({', '.join(FLAGS)}) nor a "
+                              f"metric of world {cat.name!r}"
+                              f"{suggest(ref.name, list(cat.metrics) + list(FLAGS))}; it "
+                              f"measures: {listed or 'nothing'}", ref.span)]
+    if ref.args:
+        return [error("E111", f"{ref.name} takes no parameters", ref.span)]
+    if isinstance(leaf, m.Within):
+        if ref.name not in FLAGS:
+            return [error("E117", f"'within' times a flag (done within 30 s), not the metric "
+                                  f"{ref.name!r}", leaf.span)]
+        if dimension(leaf.limit.unit) != "time":
+            return [error("E108", f"'within' wants a time, e.g. {ref.name} within 30 s; got "
+                                  f"{leaf.limit}", leaf.limit.span)]
+        return []
+    if isinstance(leaf, m.Truthy):
+        if info.kind != "categorical":
+            return [error("E107", f"{ref.name!r} is a number; compare it: {ref.name} >= ...",
+                          leaf.span)]
+        return []
+    if isinstance(leaf, m.InInterval):
+        if info.kind == "categorical":
+            return [error("E107", f"{ref.name!r} is false or true; intervals need a number",
+                          leaf.span)]
+        return [d for q in (leaf.low, leaf.high) for d in _check_value(info, ref, q, True)]
+    if isinstance(leaf, m.InSet):
+        return [d for v in leaf.values for d in _check_value(info, ref, v, False)]
+    return _check_value(info, ref, leaf.value, ordered=leaf.op not in ("==", "!="))
+
+
 CHECKS = [check_world, check_units_declared, check_kinds, check_cycles, check_automata,
-          check_team]
+          check_team, check_task]

@@ -29,6 +29,7 @@ CODES = {
     "E114": "bad aggregate",
     "E115": "bad classifier",
     "E116": "bad team",
+    "E117": "bad task (end, limit, success)",
     "W201": "unreachable state",
     "W202": "one-shot state with no way out",
     "W203": "feature never used",

@@ -60,6 +60,7 @@ class Index:
     files: list[m.SpecFile] = field(default_factory=list)
     world: m.WorldDecl | None = None
     team: m.TeamDecl | None = None
+    task: m.TaskDecl | None = None  # the main file's task (when an episode ends, success)
     targets: dict[str, m.TargetSet] = field(default_factory=dict)
     kinds: dict[str, Kind] = field(default_factory=dict)
     automata: dict[str, m.AutomatonDecl] = field(default_factory=dict)

@@ -336,6 +336,15 @@ class Always:
 
 
 @dataclass(frozen=True)
+class Within:
+    """`done within 30 s`: a flag raised no later than `limit` into the episode (tasks only)."""
+
+    feature: Ref
+    limit: Quantity
+    span: Span
+
+
+@dataclass(frozen=True)
 class And:
     items: tuple["Condition", ...]
     span: Span
@@ -353,7 +362,7 @@ class Not:
     span: Span
 
 
-Condition = Union[Compare, InInterval, InSet, Truthy, Always, And, Or, Not]
+Condition = Union[Compare, InInterval, InSet, Truthy, Always, And, Or, Not, Within]
 
 
 # ------------------------------------------------------------------ automata
@@ -460,6 +469,24 @@ class TeamDecl:
     span: Span
 
 
+# ------------------------------------------------------------------ tasks
+
+
+@dataclass(frozen=True)
+class TaskDecl:
+    """When an episode ends and what success is: conditions over the flags of the automaton
+    `member` runs (None: the one member that runs one) and the world's metrics."""
+
+    name: str
+    member: str | None
+    end: Condition | None
+    limit: Quantity | None
+    success: Condition | None
+    span: Span
+    member_span: Span | None = None
+    clauses: tuple[tuple[str, Span], ...] = ()  # (clause keyword, span) in source order
+
+
 @dataclass(frozen=True)
 class SpecFile:
     """One parsed file, declarations in source order."""
@@ -474,4 +501,5 @@ class SpecFile:
     controllers: tuple[ControllerDecl, ...] = ()
     automata: tuple[AutomatonDecl, ...] = ()
     teams: tuple[TeamDecl, ...] = ()
+    tasks: tuple[TaskDecl, ...] = ()
     extra: dict = field(default_factory=dict, compare=False, hash=False)

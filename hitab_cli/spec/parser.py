@@ -152,7 +152,23 @@ def parse_condition(text: str, path: str = "<condition>") -> m.Condition:
         tree = get_parser().parse(text, start="condition")
     except UnexpectedInput as exc:
         raise SpecError("syntax error", [_syntax_diagnostic(exc, text, path)]) from None
-    return _ToModel(path, text).condition(tree)
+    cond = _ToModel(path, text).condition(tree)
+    within = _first_within(cond)
+    if within is not None:
+        raise SpecError("within outside a task", [error(
+            "E117", "'within' belongs to a task's end and success conditions", within.span)])
+    return cond
+
+
+def _first_within(cond: m.Condition) -> m.Within | None:
+    """The first `within` in a condition, or None (it means something only in a task)."""
+    if isinstance(cond, m.Within):
+        return cond
+    if isinstance(cond, (m.And, m.Or)):
+        return next((w for c in cond.items if (w := _first_within(c)) is not None), None)
+    if isinstance(cond, m.Not):
+        return _first_within(cond.item)
+    return None
 
 
 def _expected_names(exc) -> list[str]:
@@ -273,7 +289,7 @@ class _ToModel:
         buckets: dict[str, list] = {k: [] for k in
                                     ("uses", "worlds", "targets", "agents", "extensions",
                                      "controllers",
-                                     "automata", "teams")}
+                                     "automata", "teams", "tasks")}
         for item in tree.children:
             kind, node = self.item(item)
             buckets[kind].append(node)
@@ -478,6 +494,9 @@ class _ToModel:
         if data == "in_set":
             f, *vals = t.children
             return m.InSet(self.ref(f), tuple(self.value(v) for v in vals), span)
+        if data == "within":
+            f, q = t.children
+            return m.Within(self.ref(f), self.quantity(q), span)
         if data == "always":
             return m.Always(span)
         if data == "truthy":
@@ -522,6 +541,27 @@ class _ToModel:
         return m.ControllerInst(str(kids[0]), str(kids[1]), tuple(subs), runs, self.span(c),
                                 squad, per)
 
+
+    def task_decl(self, t):
+        name, *rest = t.children
+        member = member_span = None
+        end = limit = success = None
+        clauses = []
+        for c in rest:
+            if not hasattr(c, "data"):
+                member, member_span = str(c), self.span(c)
+                continue
+            clauses.append((c.data.removeprefix("task_"), self.span(c)))
+            if len(clauses) > 1 and clauses[-1][0] in [k for k, _ in clauses[:-1]]:
+                continue  # a clause given twice: the first counts (the checker says so)
+            if c.data == "task_end":
+                end = self.condition(c.children[0])
+            elif c.data == "task_limit":
+                limit = self.quantity(c.children[0])
+            else:
+                success = self.condition(c.children[0])
+        return "tasks", m.TaskDecl(str(name), member, end, limit, success, self.span(t),
+                                   member_span, tuple(clauses))
 
     # ---------------------------------------------------------- values
     def quantity(self, t) -> m.Quantity:

@@ -74,6 +74,28 @@ def param(default, type_, unit="", doc="", low=None, high=None) -> ParamInfo:
 
 
 @dataclass(frozen=True)
+class MetricInfo:
+    """A task metric the world measures over an episode (`World.metrics()`), which a spec's
+    task may name in its conditions: "continuous" in `unit` (SI, "" for a share or a count)
+    or "categorical" with `values` (the world reports a bool as false/true)."""
+
+    kind: str
+    unit: str = ""
+    values: tuple[str, ...] = ()
+    doc: str = ""
+
+
+def measure(unit: str, doc: str) -> MetricInfo:
+    """A continuous metric in `unit`."""
+    return MetricInfo("continuous", unit, doc=doc)
+
+
+def yes_no(doc: str) -> MetricInfo:
+    """A metric that is false or true."""
+    return MetricInfo("categorical", values=("false", "true"), doc=doc)
+
+
+@dataclass(frozen=True)
 class WorldCatalog:
     """Everything a spec may name in one world."""
 
@@ -82,6 +104,7 @@ class WorldCatalog:
     params: dict[str, ParamInfo]
     targets: dict[str, tuple[str, ...]] = field(default_factory=dict)
     doc: str = ""
+    metrics: dict[str, MetricInfo] = field(default_factory=dict)
 
 
 WORLD_MODULES = {

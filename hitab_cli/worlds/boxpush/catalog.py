@@ -14,7 +14,8 @@ Frame and sign conventions, shared with everything that reads this world:
 
 from __future__ import annotations
 
-from hitab_cli.worlds.catalog import ActionInfo, KindInfo, ParamInfo, SensorInfo, WorldCatalog, param
+from hitab_cli.worlds.catalog import (ActionInfo, KindInfo, MetricInfo, ParamInfo, SensorInfo,
+                                      WorldCatalog, measure, param)
 
 _DRIVE = ActionInfo(
     args={"speed": "m/s"},
@@ -122,6 +123,21 @@ PARAMS: dict[str, ParamInfo] = {
                         "episode needs to succeed.", 0.0, 1.0),
 }
 
+METRICS: dict[str, MetricInfo] = {
+    "box_distance": measure("m", "How far the box has travelled along the push direction "
+                            "(one squad; with several, box_distance_mean and _min)."),
+    "max_abs_angle_deg": measure("deg", "The largest |box angle| so far (true angle)."),
+    "aligned_share": measure("", "Share of the push time with |box angle| <= alpha."),
+    "push_seconds": measure("s", "Time since the box first moved (PUSH_START), up to now."),
+    "time": measure("s", "Episode time."),
+    "squads": measure("", "Squads laid out (several squads only)."),
+    "squads_succeeded": measure("", "Squads whose push succeeded (several squads only)."),
+    "squad_share": measure("", "Share of squads that succeeded (several squads only)."),
+    "box_distance_mean": measure("m", "Mean box travel over the squads (several squads only)."),
+    "box_distance_min": measure("m", "Least box travel of any squad (several squads only)."),
+    "aligned_share_min": measure("", "Least aligned share of any squad (several squads only)."),
+}
+
 CATALOG = WorldCatalog(
     name="boxpush",
     kinds={"Flockbot": FLOCKBOT, "Pioneer": PIONEER},
@@ -131,4 +147,5 @@ CATALOG = WorldCatalog(
         "behind them keeps about 0.96 m back and measures the box angle with its laser. "
         "Success: the box pushed >= success.distance with |angle| <= alpha for >= "
         "success.share of the push.",
+    metrics=METRICS,
 )

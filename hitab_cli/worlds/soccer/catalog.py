@@ -38,7 +38,8 @@ Conventions shared by everything that reads this world:
 
 from __future__ import annotations
 
-from hitab_cli.worlds.catalog import ActionInfo, KindInfo, ParamInfo, SensorInfo, WorldCatalog, param
+from hitab_cli.worlds.catalog import (ActionInfo, KindInfo, ParamInfo, SensorInfo, WorldCatalog,
+                                      measure, param, yes_no)
 
 #: Named field locations for `goto_position(P, L)`, (x, y) metres in the field frame.
 LOCATIONS: dict[str, tuple[float, float]] = {
@@ -266,6 +267,18 @@ PARAMS: dict[str, ParamInfo] = {
                        0.1, 60.0),
 }
 
+METRICS = {
+    "time": measure("s", "Episode time."),
+    "kicked": yes_no("Whether a kick has hit the ball."),
+    "time_to_kick": measure("s", "Time of the first kick that hit the ball (none before it)."),
+    "kicks": measure("", "Kicks that hit the ball."),
+    "kick_attempts": measure("", "Kicks tried."),
+    "passes": measure("", "Completed passes (set play)."),
+    "shot": yes_no("Whether a shot at the goal was taken (set play)."),
+    "goal": yes_no("Whether the ball went into the goal."),
+    "out": yes_no("Whether the ball left the field."),
+}
+
 CATALOG = WorldCatalog(
     name="soccer",
     kinds={"Humanoid": HUMANOID},
@@ -275,4 +288,5 @@ CATALOG = WorldCatalog(
         "set plays (section 5) on a 6 x 4 m field. P and R also take the team's agent ids. "
         "Penalty success: the first kick hits the ball within penalty.limit; set-play "
         "success: two completed passes and a shot.",
+    metrics=METRICS,
 )

@@ -1,0 +1,66 @@
+"""A spec's task (`task NAME { end when ...; limit ...; success ... }`): which team member's
+automaton it watches, and what the names in its conditions mean (the flags `done` and `failed`,
+the world's metrics). Shared by the checker and the episode loop."""
+
+from __future__ import annotations
+
+from hitab_cli.spec import model as m
+from hitab_cli.spec.index import BOOL, FeatureInfo, Index
+
+FLAGS = ("done", "failed")
+"""The top automaton's flags a task's conditions read: raised once it entered Done (Failed)."""
+
+
+def top_members(index: Index) -> list[m.RobotInst | m.ControllerInst]:
+    """Team members under no controller that run an automaton (`runs NAME`), in team order."""
+    if index.team is None:
+        return []
+    under = {sb.member for mem in index.team.members if isinstance(mem, m.ControllerInst)
+             for sb in mem.subs}
+    return [mem for mem in index.team.members
+            if mem.runs is not None and mem.name not in under
+            and (index.behavior(mem.kind, mem.runs.name) or ("",))[0] == "automaton"]
+
+
+def watched_member(index: Index, task: m.TaskDecl | None = None) -> str | None:
+    """The member whose automaton's flags are watched: the task's `for`, else the one top
+    member that runs an automaton (None when there is no such single member)."""
+    if task is not None and task.member is not None:
+        return task.member
+    tops = top_members(index)
+    return tops[0].name if len(tops) == 1 else None
+
+
+def condition_refs(cond: m.Condition | None) -> list[m.Condition]:
+    """The one-name leaves of a condition (comparisons, sets, intervals, truthy, within)."""
+    if cond is None or isinstance(cond, m.Always):
+        return []
+    if isinstance(cond, (m.And, m.Or)):
+        return [leaf for c in cond.items for leaf in condition_refs(c)]
+    if isinstance(cond, m.Not):
+        return condition_refs(cond.item)
+    return [cond]
+
+
+def metric_info(metrics: dict, name: str) -> FeatureInfo | None:
+    """What a name in a task's condition is: a flag (false/true) or a metric of the world
+    (`metrics`: the catalog's MetricInfo by name), as a FeatureInfo; None if neither."""
+    if name in FLAGS:
+        return BOOL
+    info = metrics.get(name)
+    if info is None:
+        return None
+    if info.kind == "categorical":
+        return FeatureInfo("categorical", tuple(info.values))
+    return FeatureInfo("continuous", unit=info.unit or None)
+
+
+def metric_names(*conds: m.Condition | None) -> list[str]:
+    """The metrics some task conditions read (not the flags), in order, once each."""
+    names: list[str] = []
+    for cond in conds:
+        for leaf in condition_refs(cond):
+            name = leaf.feature.name
+            if name not in FLAGS and name not in names:
+                names.append(name)
+    return names
