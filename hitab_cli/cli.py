@@ -221,6 +221,7 @@ def run(
     """
     from hitab_cli import console
     from hitab_cli.session.batch import episode_seeds, make_recipe, run_batch
+    from hitab_cli.session.coverage import check_run_library
     from hitab_cli.session.episodes import parse_sets, prepare
 
     if world_seed is not None and (seed is not None or episodes != 1):
@@ -232,6 +233,8 @@ def run(
     index = _load_spec(spec)
     overrides = parse_sets(sets)
     lib = _library(library)
+    for u in check_run_library(index, lib, str(spec), str(library) if library else None):
+        console.write(f"warning: {u.message(str(spec))}", err=True)
     setup = prepare(index, overrides, lib)
     parallel = workers != 1 or scheduler is not None
     recipe = make_recipe(index, overrides, lib) if parallel else None
@@ -256,22 +259,23 @@ def run(
         from hitab_cli.worlds.render import save_animation
 
         save_animation(frames, render)
+    task = setup.task
+    summary = console.run_summary(results, task.name, task.member)
     if as_json:
         import json
 
-        ok = sum(r.success for r in results)
+        summary.pop("episodes")
         console.write(json.dumps({"spec": str(spec), "world": setup.world,
-                                  "episodes": [r.to_data() for r in results],
-                                  "successes": ok, "success_rate": ok / len(results)},
+                                  "episodes": [r.to_data() for r in results], **summary},
                                  indent=2, sort_keys=True))
         if view:
             _view_episode(setup, seeds[0], view_port)
         return
-    out.print(console.metrics_table(results, f"{spec.name}: {setup.world}"))
-    ok = sum(r.success for r in results)
-    low, high = console.wilson(ok, len(results))
-    out.print(f"success: {ok}/{len(results)} ({100 * ok / len(results):.0f}%, 95% interval "
-              f"{100 * low:.0f}-{100 * high:.0f}%)")
+    out.print(console.metrics_table(results, f"{spec.name}: {setup.world}",
+                                    flags=task.member is not None,
+                                    world_success=task.success is not None))
+    for line in console.summary_lines(summary):
+        out.print(line)
     if render:
         out.print(f"wrote {render}")
     if view:
@@ -474,6 +478,7 @@ def train(
     from hitab_cli.errors import HitabError, SessionError
     from hitab_cli.learn.library import Library
     from hitab_cli.session.episodes import parse_sets
+    from hitab_cli.session.coverage import untrained_children
     from hitab_cli.session.setup import choose_automaton, open_session
 
     _remote_only(world_url, set=sets, render=render, realtime=realtime, speed=speed, view=view)
@@ -481,6 +486,8 @@ def train(
     lib = Library(library)
     bindings = dict(parse_sets(bind)) if bind else {}
     name = choose_automaton(index, lib, automaton)
+    for u in untrained_children(index, lib, [name]):
+        console.write(f"warning: {u.message(str(spec), str(library))}", err=True)
     log_path = log or _next_log(name)
     session = open_session(index, str(spec), name, agent, seed, parse_sets(sets), lib,
                            log_path, bindings, revise, world_url=world_url, token=token,

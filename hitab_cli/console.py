@@ -87,8 +87,10 @@ def _fmt(v) -> str:
     return str(v)
 
 
-def metrics_table(results, title: str):
-    """One row per episode: seed, success and each task metric."""
+def metrics_table(results, title: str, flags: bool = False, world_success: bool = False):
+    """One row per episode: seed, success and each task metric; with `flags`, when the top
+    automaton said Done and Failed and why the episode ended; with `world_success`, the
+    world's own success test beside the task's."""
     from rich.table import Table
 
     keys: list[str] = []
@@ -101,12 +103,57 @@ def metrics_table(results, title: str):
     table.add_column("seed", justify="right", no_wrap=True,
                      min_width=max((len(str(r.seed)) for r in results), default=4))
     table.add_column("success")
+    if world_success:
+        table.add_column("world ok")
+    if flags:
+        for name in ("done at", "failed at", "end"):
+            table.add_column(name, justify="right")
     for k in keys:
         table.add_column(k.replace("_", " "), justify="right")
     for r in results:
-        table.add_row(str(r.seed), "[green]yes[/]" if r.success else "[red]no[/]",
-                      *(_fmt(r.metrics.get(k, "")) for k in keys))
+        cells = ["[green]yes[/]" if r.success else "[red]no[/]"]
+        if world_success:
+            cells.append(_fmt(bool(r.world_success)))
+        if flags:
+            cells += [_seconds(r.done_at), _seconds(r.failed_at), str(r.end)]
+        table.add_row(str(r.seed), *cells, *(_fmt(r.metrics.get(k, "")) for k in keys))
     return table
+
+
+def _seconds(t) -> str:
+    return "-" if t is None else f"{t:.1f} s"
+
+
+def run_summary(results, task: str | None, member: str | None) -> dict:
+    """The summary of `hitab run` as data: successes with a 95% interval, and how many
+    episodes the top automaton said Done and Failed in (with when, on average)."""
+    n = len(results)
+    ok = sum(r.success for r in results)
+    low, high = wilson(ok, n)
+    out = {"episodes": n, "successes": ok, "success_rate": ok / n if n else 0.0,
+           "success_interval": [round(low, 6), round(high, 6)],
+           "success_by": "task" if task is not None else "world", "task": task,
+           "top": member}
+    for flag in ("done", "failed"):
+        times = [getattr(r, f"{flag}_at") for r in results if getattr(r, f"{flag}_at") is not None]
+        out[flag] = len(times)
+        out[f"{flag}_at_mean"] = round(sum(times) / len(times), 6) if times else None
+    return out
+
+
+def summary_lines(s: dict) -> list[str]:
+    """The summary of `hitab run` as text lines."""
+    n = s["episodes"]
+    low, high = s["success_interval"]
+    by = f", by task {s['task']}" if s["task"] else ""
+    lines = [f"success: {s['successes']}/{n} ({100 * s['success_rate']:.0f}%, 95% "
+             f"interval {100 * low:.0f}-{100 * high:.0f}%{by})"]
+    if s["top"] is not None:
+        for flag in ("done", "failed"):
+            mean = s[f"{flag}_at_mean"]
+            when = f", at {mean:.1f} s on average" if mean is not None else ""
+            lines.append(f"{flag}: {s['top']} said {flag.capitalize()} in {s[flag]}/{n}{when}")
+    return lines
 
 
 def samples_table(rows, title: str):
