@@ -106,7 +106,7 @@ def metrics_table(results, title: str, flags: bool = False, world_success: bool 
     if world_success:
         table.add_column("world ok")
     if flags:
-        for name in ("done at", "failed at", "end"):
+        for name in ("done (s)", "failed (s)", "end"):
             table.add_column(name, justify="right")
     for k in keys:
         table.add_column(k.replace("_", " "), justify="right")
@@ -121,7 +121,7 @@ def metrics_table(results, title: str, flags: bool = False, world_success: bool 
 
 
 def _seconds(t) -> str:
-    return "-" if t is None else f"{t:.1f} s"
+    return "-" if t is None else f"{t:.1f}"
 
 
 def run_summary(results, task: str | None, member: str | None) -> dict:

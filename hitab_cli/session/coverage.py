@@ -116,7 +116,7 @@ def check_run_library(index: Index, library, spec: str,
         elif not library.names():
             where = f"the library {library_path or library.path} is empty"
         else:
-            where = f"the library {library_path or library.path} lacks it"
+            where = f"the library {library_path or library.path} has no entry for some"
         lines = [f"  {train_command(spec, u.name, library_path)}   # {u.used_by}"
                  for u in missing]
         raise LearnError(f"{where}, and the team runs automata with no transitions "
