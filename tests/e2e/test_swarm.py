@@ -64,14 +64,15 @@ def test_run_measures_the_swarm_with_a_library_from_the_logs(tmp_path):
     assert r.returncode == 0, r.stderr
     episode = json.loads(r.stdout)["episodes"][0]
     assert episode["success"] and episode["metrics"]["squads_succeeded"] == 3
-    # without the top levels the squads stand still: nothing is pushed
+    # without the top levels the squads would stand still: the run is refused, naming them
     bare = tmp_path / "bare"
     for log in sorted((ROOT / "demos" / "boxpush" / "logs" / "controller").glob("*.jsonl")):
         assert hitab("replay", str(log), "--no-sim", "--library", str(bare)).returncode == 0
     r = hitab("run", "specs/boxpush_swarm.hitab", "--library", str(bare), "--set", "squads=2",
               "--set", "episode.seconds=5", "--json")
-    assert r.returncode == 0, r.stderr
-    assert json.loads(r.stdout)["episodes"][0]["metrics"]["box_distance_mean"] < 0.05
+    assert r.returncode == 1 and r.stdout == ""
+    for name in ("PlatoonMain", "SwarmMain"):
+        assert f"hitab train specs/boxpush_swarm.hitab -a {name} --library {bare}" in r.stderr
 
 
 def _states(inst):
