@@ -15,7 +15,8 @@ from hitab_cli.spec import model as m
 from hitab_cli.spec.diagnostics import Diagnostic, error, warning
 from hitab_cli.spec.index import FeatureInfo, Index, Kind, suggest
 from hitab_cli.spec.parser import parse_text, read_source
-from hitab_cli.spec.tasks import FLAGS, condition_refs, metric_info, top_members
+from hitab_cli.spec.tasks import (FLAGS, condition_refs, metric_info, top_members,
+                                   watched_member)
 from hitab_cli.spec.units import UNITS, dimension
 
 CLASSIFIERS = {
@@ -1068,7 +1069,8 @@ def check_task(index: Index) -> list[Diagnostic]:
             out.append(error("E101", f"the task says '{clause}' twice (first at "
                                      f"{seen[clause]})", span))
         seen.setdefault(clause, span)
-    out.extend(_task_member(index, task))
+    member = _task_member(index, task)
+    out.extend(member if member else _task_flags(index, task))
     if task.limit is not None:
         q = task.limit
         if dimension(q.unit) != "time" or not q.value > 0:
@@ -1108,6 +1110,25 @@ def _task_member(index: Index, task: m.TaskDecl) -> list[Diagnostic]:
         return [error("E117", f"{task.member} runs no automaton, so it never says Done or "
                               f"Failed; give it 'runs AUTOMATON'", span)]
     return []
+
+
+def _task_flags(index: Index, task: m.TaskDecl) -> list[Diagnostic]:
+    """A flag the task reads that the top automaton can never raise (it has no such state)."""
+    mem = index.members()[watched_member(index, task)]
+    auto = index.automata.get(mem.runs.name)
+    if auto is None:
+        return []
+    states = {s.behavior.name for s in auto.states}
+    out: list[Diagnostic] = []
+    for cond in (task.end, task.success):
+        for leaf in condition_refs(cond):
+            flag = leaf.feature.name
+            state = flag.capitalize()
+            if flag in FLAGS and state not in states:
+                out.append(warning("W205", f"{auto.name} (run by {mem.name}) has no {state} "
+                                           f"state, so '{flag}' is never raised; add {state} "
+                                           f"to its states", leaf.span))
+    return out
 
 
 def _check_task_leaf(cat, leaf: m.Condition) -> list[Diagnostic]:

@@ -34,6 +34,7 @@ CODES = {
     "W202": "one-shot state with no way out",
     "W203": "feature never used",
     "W204": "behavior kind differs from the world's action",
+    "W205": "a task reads a flag its automaton never raises",
 }
 
 

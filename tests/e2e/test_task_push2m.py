@@ -68,7 +68,7 @@ def assert_done_and_succeeds(data: dict, n: int = 20) -> None:
     assert len(done) >= n - 1, [(e["seed"], e["end"], e["metrics"]) for e in episodes]
     assert sum(e["success"] for e in episodes) >= n - 1
     assert data["done"] == len(done) and data["successes"] == sum(e["success"] for e in episodes)
-    assert data["success_by"] == "task" and data["task"] == "Push2mTask"
+    assert data["success_by"] == "task" and data["task"] == "Push2m"
     low, high = data["success_interval"]
     assert 0.0 <= low <= data["success_rate"] <= high <= 1.0
     for e in done:
@@ -106,7 +106,7 @@ def test_the_2m_push_trained_by_piped_teleop_says_done_and_succeeds_on_unseen_se
                  "--render", "push.gif", cwd=tmp_path)
     assert text.returncode == 0, text.stderr
     assert "done (s)" in text.stdout and "world ok" in text.stdout
-    assert "by task Push2mTask" in text.stdout
+    assert "by task Push2m" in text.stdout
     assert "pushers said Done in 2/2" in text.stdout
     assert (tmp_path / "push.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
 
