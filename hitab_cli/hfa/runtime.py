@@ -244,13 +244,7 @@ _FOLDS: dict[str, Callable[[Any], Any]] = {
 
 def _condition_refs(cond: m.Condition | None) -> list[m.Ref]:
     """The feature references of a condition."""
-    if cond is None or isinstance(cond, m.Always):
-        return []
-    if isinstance(cond, (m.And, m.Or)):
-        return [r for c in cond.items for r in _condition_refs(c)]
-    if isinstance(cond, m.Not):
-        return _condition_refs(cond.item)
-    return [cond.feature]
+    return [leaf.feature for leaf in m.condition_leaves(cond)]
 
 
 def canonical_feature(ref: m.Ref, params: list[str]) -> str:

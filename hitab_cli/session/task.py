@@ -14,6 +14,7 @@ from hitab_cli.spec import model as m
 from hitab_cli.spec.index import Index
 from hitab_cli.spec.tasks import FLAGS, metric_info, metric_names, watched_member
 from hitab_cli.spec.units import to_si
+from hitab_cli.worlds.catalog import catalog
 
 DEFAULT_END = m.Truthy(m.Ref("done", (), m.Span("<default>", 1, 1, 1, 1)),
                        m.Span("<default>", 1, 1, 1, 1))
@@ -47,8 +48,6 @@ def compile_task(index: Index) -> TaskPlan:
     member = watched_member(index, task)
     if task is None:
         return TaskPlan(None, member, None, None, None, ())
-    from hitab_cli.worlds.catalog import catalog
-
     cat = catalog(index.world.name) if index.world is not None else None
     metrics = cat.metrics if cat is not None else {}
 

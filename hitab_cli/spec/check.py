@@ -15,8 +15,7 @@ from hitab_cli.spec import model as m
 from hitab_cli.spec.diagnostics import Diagnostic, error, warning
 from hitab_cli.spec.index import FeatureInfo, Index, Kind, suggest
 from hitab_cli.spec.parser import parse_text, read_source
-from hitab_cli.spec.tasks import (FLAGS, condition_refs, metric_info, top_members,
-                                   watched_member)
+from hitab_cli.spec.tasks import FLAGS, metric_info, top_members, watched_member
 from hitab_cli.spec.units import UNITS, dimension
 
 CLASSIFIERS = {
@@ -1079,7 +1078,7 @@ def check_task(index: Index) -> list[Diagnostic]:
     if cat is None:
         return out
     for cond in (task.end, task.success):
-        for leaf in condition_refs(cond):
+        for leaf in m.condition_leaves(cond):
             out.extend(_check_task_leaf(cat, leaf))
     return out
 
@@ -1121,7 +1120,7 @@ def _task_flags(index: Index, task: m.TaskDecl) -> list[Diagnostic]:
     states = {s.behavior.name for s in auto.states}
     out: list[Diagnostic] = []
     for cond in (task.end, task.success):
-        for leaf in condition_refs(cond):
+        for leaf in m.condition_leaves(cond):
             flag = leaf.feature.name
             state = flag.capitalize()
             if flag in FLAGS and state not in states:

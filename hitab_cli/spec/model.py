@@ -365,6 +365,18 @@ class Not:
 Condition = Union[Compare, InInterval, InSet, Truthy, Always, And, Or, Not, Within]
 
 
+def condition_leaves(cond: Condition | None) -> list[Condition]:
+    """The one-feature parts of a condition (comparisons, sets, intervals, truthy, within),
+    in order; `always` and an `else` (None) have none."""
+    if cond is None or isinstance(cond, Always):
+        return []
+    if isinstance(cond, (And, Or)):
+        return [leaf for c in cond.items for leaf in condition_leaves(c)]
+    if isinstance(cond, Not):
+        return condition_leaves(cond.item)
+    return [cond]
+
+
 # ------------------------------------------------------------------ automata
 
 

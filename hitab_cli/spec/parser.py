@@ -162,13 +162,7 @@ def parse_condition(text: str, path: str = "<condition>") -> m.Condition:
 
 def _first_within(cond: m.Condition) -> m.Within | None:
     """The first `within` in a condition, or None (it means something only in a task)."""
-    if isinstance(cond, m.Within):
-        return cond
-    if isinstance(cond, (m.And, m.Or)):
-        return next((w for c in cond.items if (w := _first_within(c)) is not None), None)
-    if isinstance(cond, m.Not):
-        return _first_within(cond.item)
-    return None
+    return next((c for c in m.condition_leaves(cond) if isinstance(c, m.Within)), None)
 
 
 def _expected_names(exc) -> list[str]:

@@ -31,17 +31,6 @@ def watched_member(index: Index, task: m.TaskDecl | None = None) -> str | None:
     return tops[0].name if len(tops) == 1 else None
 
 
-def condition_refs(cond: m.Condition | None) -> list[m.Condition]:
-    """The one-name leaves of a condition (comparisons, sets, intervals, truthy, within)."""
-    if cond is None or isinstance(cond, m.Always):
-        return []
-    if isinstance(cond, (m.And, m.Or)):
-        return [leaf for c in cond.items for leaf in condition_refs(c)]
-    if isinstance(cond, m.Not):
-        return condition_refs(cond.item)
-    return [cond]
-
-
 def metric_info(metrics: dict, name: str) -> FeatureInfo | None:
     """What a name in a task's condition is: a flag (false/true) or a metric of the world
     (`metrics`: the catalog's MetricInfo by name), as a FeatureInfo; None if neither."""
@@ -59,7 +48,7 @@ def metric_names(*conds: m.Condition | None) -> list[str]:
     """The metrics some task conditions read (not the flags), in order, once each."""
     names: list[str] = []
     for cond in conds:
-        for leaf in condition_refs(cond):
+        for leaf in m.condition_leaves(cond):
             name = leaf.feature.name
             if name not in FLAGS and name not in names:
                 names.append(name)

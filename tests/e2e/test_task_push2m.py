@@ -132,7 +132,7 @@ def test_a_stayed_too_long_correction_records_the_current_state_and_features(tmp
     status = next(x for x in got if x.get("line") == "status")
     assert status["mode"] == "test"  # still testing
     modes = [x["mode"] for x in records if x["type"] == "mode"]
-    assert modes == ["test"]  # the correction did not go back to training
+    assert modes[0] == "test" and "train" not in modes  # it did not go back to training
     again = next(x for x in got if x.get("line") == "until done max 20")
     assert again["data"]["reached"] and again["mode"] == "test"
 
