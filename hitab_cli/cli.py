@@ -273,7 +273,8 @@ def run(
         return
     out.print(console.metrics_table(results, f"{spec.name}: {setup.world}",
                                     flags=task.member is not None,
-                                    world_success=task.success is not None))
+                                    world_success=task.success is not None,
+                                    end=task.name is not None))
     for line in console.summary_lines(summary):
         out.print(line)
     if render:

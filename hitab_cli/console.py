@@ -87,10 +87,11 @@ def _fmt(v) -> str:
     return str(v)
 
 
-def metrics_table(results, title: str, flags: bool = False, world_success: bool = False):
+def metrics_table(results, title: str, flags: bool = False, world_success: bool = False,
+                  end: bool = False):
     """One row per episode: seed, success and each task metric; with `flags`, when the top
-    automaton said Done and Failed and why the episode ended; with `world_success`, the
-    world's own success test beside the task's."""
+    automaton said Done and Failed; with `end` (or `flags`), why the episode ended; with
+    `world_success`, the world's own success test beside the task's."""
     from rich.table import Table
 
     keys: list[str] = []
@@ -105,9 +106,9 @@ def metrics_table(results, title: str, flags: bool = False, world_success: bool 
     table.add_column("success")
     if world_success:
         table.add_column("world ok")
-    if flags:
-        for name in ("done (s)", "failed (s)", "end"):
-            table.add_column(name, justify="right")
+    end = end or flags
+    for name in (("done (s)", "failed (s)") if flags else ()) + (("end",) if end else ()):
+        table.add_column(name, justify="right")
     for k in keys:
         table.add_column(k.replace("_", " "), justify="right")
     for r in results:
@@ -115,7 +116,9 @@ def metrics_table(results, title: str, flags: bool = False, world_success: bool 
         if world_success:
             cells.append(_fmt(bool(r.world_success)))
         if flags:
-            cells += [_seconds(r.done_at), _seconds(r.failed_at), str(r.end)]
+            cells += [_seconds(r.done_at), _seconds(r.failed_at)]
+        if end:
+            cells.append(str(r.end))
         table.add_row(str(r.seed), *cells, *(_fmt(r.metrics.get(k, "")) for k in keys))
     return table
 

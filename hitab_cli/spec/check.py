@@ -1090,13 +1090,14 @@ def _task_member(index: Index, task: m.TaskDecl) -> list[Diagnostic]:
                               "ends it)", task.span)]
     if task.member is None:
         tops = top_members(index)
-        if len(tops) == 1:
+        if len(tops) == 1 or not _reads_flags(task):
             return []
         if not tops:
             return [error("E117", "no team member runs an automaton, so nothing can say Done; "
                                   "give one 'runs AUTOMATON'", task.span)]
+        why = " (without 'end when' it ends at that automaton's Done)" if task.end is None else ""
         return [error("E117", f"several members run automata ({', '.join(t.name for t in tops)})"
-                              f"; say whose flags the task reads: 'task {task.name} for "
+                              f"; say whose flags the task reads{why}: 'task {task.name} for "
                               f"{tops[0].name} {{ ... }}'", task.span)]
     members = index.members()
     mem = members.get(task.member)
@@ -1111,9 +1112,18 @@ def _task_member(index: Index, task: m.TaskDecl) -> list[Diagnostic]:
     return []
 
 
+def _reads_flags(task: m.TaskDecl) -> bool:
+    """Whether the task reads the top automaton's flags (its default end does: Done)."""
+    return task.end is None or any(leaf.feature.name in FLAGS for cond in (task.end, task.success)
+                                   for leaf in m.condition_leaves(cond))
+
+
 def _task_flags(index: Index, task: m.TaskDecl) -> list[Diagnostic]:
     """A flag the task reads that the top automaton can never raise (it has no such state)."""
-    mem = index.members()[watched_member(index, task)]
+    name = watched_member(index, task)
+    if name is None:
+        return []
+    mem = index.members()[name]
     auto = index.automata.get(mem.runs.name)
     if auto is None:
         return []
