@@ -162,9 +162,15 @@ def run_episode(setup: Setup, seed: int, frames: list | None = None, frame_every
     declared: the top automaton's Done), the world finishes, or the time limit."""
     team, world = make_team_world(setup, seed)
     team.start()
-    watch = TaskWatch(setup.task or TaskPlan(None, None, None, None, None, ()), team, world)
+    watch = task_watch(setup, team, world)
     play(team, world, frames, frame_every, size, max_ticks, on_tick=watch.after_tick)
     return finish_episode(seed, world, watch)
+
+
+def task_watch(setup: Setup, team, world) -> TaskWatch:
+    """A watch over the episode of `team` in `world`: the flags of its top automaton and the
+    end of the spec's task (none: only the world's end and its limit)."""
+    return TaskWatch(setup.task or TaskPlan(None, None, None, None, None, ()), team, world)
 
 
 def finish_episode(seed: int, world, watch: TaskWatch) -> EpisodeResult:

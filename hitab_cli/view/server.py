@@ -431,10 +431,12 @@ def record_episode(setup, seed: int, size: int = 480, max_frames: int = 1500,
                    max_ticks: int | None = None) -> tuple[Recording, Any]:
     """Run one episode of the team (like `hitab run`) and keep its frames for the page.
     Returns (recording, EpisodeResult)."""
-    from hitab_cli.session.episodes import EpisodeResult, describe, labels, make_team_world
+    from hitab_cli.session.episodes import (describe, finish_episode, labels, make_team_world,
+                                            task_watch)
 
     team, world = make_team_world(setup, seed)
     team.start()
+    watch = task_watch(setup, team, world)
     limit = max_ticks or int(world.params.get("episode.seconds", 60.0) / world.control_dt) + 1
     every = _thin(limit, max_frames)
     frames: list[bytes] = []
@@ -450,12 +452,12 @@ def record_episode(setup, seed: int, size: int = 480, max_frames: int = 1500,
     for t in range(limit):
         team.tick()
         world.tick()
-        if world.finished():
+        if watch.after_tick() | world.finished():  # the task's end, as `hitab run` has it
             break
         if (t + 1) % every == 0:
             grab()
     grab()
-    result = EpisodeResult(seed, bool(world.success()), world.metrics(), world.ticks)
+    result = finish_episode(seed, world, watch)
     name = Path(str(getattr(setup.index, "path", "") or "run")).name
     rec = Recording(f"{name}: {setup.world}, seed {seed}", frames, snaps,
                     extra={"what": "run", "world": setup.world, "seed": seed,

@@ -111,3 +111,13 @@ def test_unmeasured_numbers_compare_false_and_bools_read_as_true_false(tmp_path)
     assert watch.success({"kicked": True, "time_to_kick": 12.5}) is True
     assert watch.success({"kicked": True, "time_to_kick": None}) is False
     assert watch.success({"kicked": False, "time_to_kick": math.nan}) is False
+
+
+def test_the_live_page_records_the_episode_up_to_the_tasks_end(tmp_path):
+    from hitab_cli.view import record_episode
+
+    setup = prepare(load_checked(spec_with(tmp_path, "task T { success done }")))
+    recording, result = record_episode(setup, 3)
+    assert result.end == End.TASK and result.success
+    assert result.to_data() == run_episode(setup, 3).to_data()
+    assert len(recording) <= round(result.done_at * 10) + 2
