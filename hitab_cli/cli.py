@@ -233,8 +233,9 @@ def run(
     index = _load_spec(spec)
     overrides = parse_sets(sets)
     lib = _library(library)
-    for u in check_run_library(index, lib, str(spec), str(library) if library else None):
-        console.write(f"warning: {u.message(str(spec))}", err=True)
+    where = str(library) if library else None
+    for u in check_run_library(index, lib, str(spec), where):
+        console.write(f"warning: {u.message(str(spec), where)}", err=True)
     setup = prepare(index, overrides, lib)
     parallel = workers != 1 or scheduler is not None
     recipe = make_recipe(index, overrides, lib) if parallel else None

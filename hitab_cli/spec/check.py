@@ -16,7 +16,7 @@ from hitab_cli.spec.diagnostics import Diagnostic, error, warning
 from hitab_cli.spec.index import FeatureInfo, Index, Kind, suggest
 from hitab_cli.spec.parser import parse_text, read_source
 from hitab_cli.spec.tasks import FLAGS, metric_info, top_members, watched_member
-from hitab_cli.spec.units import UNITS, dimension
+from hitab_cli.spec.units import UNITS, dimension, to_si
 
 CLASSIFIERS = {
     "tree": {"max_depth": int, "min_samples_leaf": int, "min_samples_split": int,
@@ -1070,13 +1070,20 @@ def check_task(index: Index) -> list[Diagnostic]:
         seen.setdefault(clause, span)
     member = _task_member(index, task)
     out.extend(member if member else _task_flags(index, task))
-    if task.limit is not None:
-        q = task.limit
-        if dimension(q.unit) != "time" or not q.value > 0:
-            out.append(error("E108", f"limit wants a time, e.g. 'limit 40 s'; got {q}", q.span))
+    q = task.limit
+    timed = q is not None and dimension(q.unit) == "time" and q.value > 0
+    if q is not None and not timed:
+        out.append(error("E108", f"limit wants a time, e.g. 'limit 40 s'; got {q}", q.span))
     cat = _world_catalog(index)
     if cat is None:
         return out
+    if timed and "episode.seconds" in cat.params:
+        from hitab_cli.worlds.catalog import coerce_param
+
+        try:  # the limit becomes the world's episode.seconds
+            coerce_param(cat, "episode.seconds", to_si(task.limit.value, task.limit.unit))
+        except WorldError as exc:
+            out.append(error("E107", f"limit: {exc}", task.limit.span))
     for cond in (task.end, task.success):
         for leaf in m.condition_leaves(cond):
             out.extend(_check_task_leaf(cat, leaf))
