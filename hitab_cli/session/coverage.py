@@ -8,6 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from hitab_cli.errors import LearnError
+from hitab_cli.session.setup import bottom_up
 from hitab_cli.spec.index import Index
 
 
@@ -103,8 +104,6 @@ def check_run_library(index: Index, library, spec: str,
     missing = [Untrained(n, f"run by team member {mem}") for mem, n in tops
                if not has_transitions(index, library, n)]
     if missing:
-        from hitab_cli.session.setup import bottom_up
-
         names = {u.name for u in missing}
         order = {n: i for i, n in enumerate(bottom_up(index))}  # the order to train them in
         missing = sorted([u for u in below if u.name not in names] + missing,
