@@ -75,7 +75,10 @@ def test_hitab_run_json():
     episodes = data["episodes"]
     assert [e["seed"] for e in episodes] == SEEDS[:3]
     for e in episodes:
-        assert set(e) == {"seed", "success", "ticks", "metrics"}
+        assert set(e) == {"seed", "success", "ticks", "metrics", "done", "done_at", "failed",
+                          "failed_at", "end", "world_success"}
+        assert e["world_success"] == e["success"]  # no task: the world's test decides
+        assert e["end"] in ("world", "limit") and e["done"] == (e["done_at"] is not None)
         assert isinstance(e["success"], bool) and e["ticks"] > 0
         m = e["metrics"]
         for key in ("time", "kicked", "time_to_kick", "kicks", "kick_attempts", "goal", "out"):
