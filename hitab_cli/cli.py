@@ -217,7 +217,10 @@ def run(
 ) -> None:
     """Run the spec's team for some episodes and report the world's task metrics.
 
-    The first episode is drawn (--render, --view) in this process, whatever runs the others.
+    Each episode ends as the spec's task says (by default at the top automaton's Done), else
+    when the world ends it; success is the task's, else the world's. The team's automata must
+    have transitions (trained in --library or hand-written). The first episode is drawn
+    (--render, --view) in this process, whatever runs the others.
     """
     from hitab_cli import console
     from hitab_cli.session.batch import episode_seeds, make_recipe, run_batch
