@@ -70,7 +70,7 @@ def run_swarm(library, squads: int, seed: int, sets: dict[str, str] | None = Non
               until_done: bool = True) -> SquadRun:
     """Run the swarm spec for one episode of `squads` squads, until SwarmMain says Done
     (`until_done`) or the episode ends; `on_tick(ticks, most ticks)` reports progress."""
-    from hitab_cli.session.episodes import make_team_world, play, prepare
+    from hitab_cli.session.episodes import make_team_world, play, prepare, task_watch
     from hitab_cli.spec.check import load_checked
 
     overrides = {**(sets or {}), "squads": str(squads)}
@@ -78,19 +78,17 @@ def run_swarm(library, squads: int, seed: int, sets: dict[str, str] | None = Non
     team, world = make_team_world(setup, seed)
     team.start()
     frames: list | None = [] if render else None
-    swarm = team.agents.get("swarm")
-    done_at = None
+    watch = task_watch(setup, team, world)  # the swarm's flags
 
     def step(ticks: int, limit: int) -> bool:
-        nonlocal done_at
-        if done_at is None and swarm is not None and swarm.flag("done"):
-            done_at = round(world.time, 6)
+        watch.after_tick()
         if on_tick is not None:
             on_tick(ticks, limit)
-        return until_done and done_at is not None
+        return until_done and watch.raised["done"] is not None
 
     start = time.perf_counter()
     play(team, world, frames, frame_every, 640, on_tick=step)
     wall = time.perf_counter() - start
+    done_at = watch.raised["done"]
     return SquadRun(squads, seed, len(team.robots()), len(team.agents), world.metrics(),
                     world.squad_metrics(), wall, bool(world.success()), done_at, frames or [])
