@@ -1141,6 +1141,11 @@ def demo_setplay(
         term.print(f"wrote {render}")
 
 
+from hitab_cli import cli_worlds  # noqa: E402 - the `worlds` command lives in its own module
+
+cli_worlds.register(app)
+
+
 def main() -> None:
     """Console entry point: run the app; library errors become one clear line, never a traceback."""
     from hitab_cli.errors import HitabError

@@ -181,6 +181,11 @@ def _add_members(kind: Kind, decl, diags: list[Diagnostic]) -> None:
 # ====================================================================== helpers
 
 
+def see_worlds(world: str) -> str:
+    """The pointer an E110 ("not offered") message ends with."""
+    return f"; see: hitab worlds {world}"
+
+
 def _world_catalog(index: Index):
     if index.world is None:
         return None
@@ -290,15 +295,12 @@ def check_world(index: Index) -> list[Diagnostic]:
     out: list[Diagnostic] = []
     if index.world is None:
         return out
-    from hitab_cli.worlds.catalog import WORLD_MODULES, coerce_param
+    from hitab_cli.worlds.catalog import catalog, coerce_param
 
-    if index.world.name not in WORLD_MODULES:
-        out.append(error("E110", f"unknown world {index.world.name!r}"
-                                 f"{suggest(index.world.name, WORLD_MODULES)}; known: "
-                                 f"{', '.join(sorted(WORLD_MODULES))}", index.world.span))
-        return out
-    cat = _world_catalog(index)
-    if cat is None:
+    try:
+        cat = catalog(index.world.name)
+    except WorldError as exc:
+        out.append(error("E110", str(exc), index.world.span))
         return out
     seen: set[str] = set()
     for s in index.world.settings:
@@ -308,7 +310,7 @@ def check_world(index: Index) -> list[Diagnostic]:
         info = cat.params.get(s.key)
         if info is None:
             out.append(error("E110", f"world {cat.name!r} has no parameter {s.key!r}"
-                                     f"{suggest(s.key, cat.params)}", s.span))
+                                     f"{suggest(s.key, cat.params)}{see_worlds(index.world.name)}", s.span))
             continue
         try:
             coerce_param(cat, s.key, setting_value(s, info.unit))
@@ -386,21 +388,22 @@ def check_kinds(index: Index) -> list[Diagnostic]:
         if cat and not kind.is_controller and wk is None and robots:
             out.append(error("E110", f"world {cat.name!r} does not simulate a robot kind "
                                      f"{kind.name!r}{suggest(kind.name, cat.kinds)}; "
-                                     f"it has {', '.join(sorted(cat.kinds))}", robots[0].span))
+                                     f"it has {', '.join(sorted(cat.kinds))}{see_worlds(index.world.name)}",
+                             robots[0].span))
         for f in kind.features.values():
             if isinstance(f, m.SensorFeature):
                 out.extend(_check_params(index, f.params, f"feature {f.name}"))
                 if f.sensor is None:
                     continue
                 if wk is not None:
-                    out.extend(_check_sensor(f, wk, cat.name))
+                    out.extend(_check_sensor(f, wk, index.world.name))
             else:
                 out.extend(_check_derived(index, kind, f))
         for b in kind.behaviors.values():
             if isinstance(b, m.BehaviorDecl):
                 out.extend(_check_params(index, b.params, f"behavior {b.name}"))
                 if wk is not None and b.action is not None:
-                    out.extend(_check_action(b, wk, cat.name))
+                    out.extend(_check_action(b, wk, index.world.name))
             else:
                 out.extend(_check_joint(index, kind, b))
     return out
@@ -426,7 +429,7 @@ def _check_sensor(f: m.SensorFeature, wk, world: str) -> list[Diagnostic]:
     if info is None:
         return [error("E110", f"world {world!r} has no sensor {s.name!r} for this kind"
                               f"{suggest(s.name, wk.sensors)}; sensors: "
-                              f"{', '.join(sorted(wk.sensors))}", s.span)]
+                              f"{', '.join(sorted(wk.sensors))}{see_worlds(world)}", s.span)]
     if len(s.args) != len(info.params):
         out.append(error("E111", f"sensor {s.name!r} takes {len(info.params)} argument(s), "
                                  f"given {len(s.args)}", s.span))
@@ -457,7 +460,7 @@ def _check_action(b: m.BehaviorDecl, wk, world: str) -> list[Diagnostic]:
     if info is None:
         return [error("E110", f"world {world!r} has no action {a.name!r} for this kind"
                               f"{suggest(a.name, wk.actions)}; actions: "
-                              f"{', '.join(sorted(wk.actions))}", a.span)]
+                              f"{', '.join(sorted(wk.actions))}{see_worlds(world)}", a.span)]
     pnames = {p.name for p in b.params}
     names = list(info.args)
     for i, arg in enumerate(a.args):
@@ -947,7 +950,8 @@ def check_team(index: Index) -> list[Diagnostic]:
                 if places and mem.at not in places:
                     out.append(error("E110", f"world {cat.name!r} has no placement {mem.at!r} "
                                              f"for {mem.kind}{suggest(mem.at, places)}; "
-                                             f"placements: {', '.join(places)}", mem.span))
+                                             f"placements: {', '.join(places)}"
+                                             f"{see_worlds(index.world.name)}", mem.span))
                 elif mem.at in placements_used:
                     out.append(error("E116", f"placement {mem.at!r} is already taken by "
                                              f"{placements_used[mem.at]}", mem.span))

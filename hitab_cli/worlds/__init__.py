@@ -2,19 +2,17 @@
 
 from __future__ import annotations
 
-import importlib
 from typing import Any
 
 from hitab_cli.worlds.base import AgentSlot, World
-from hitab_cli.worlds.catalog import WORLD_MODULES, catalog, resolve_params
+from hitab_cli.worlds.catalog import catalog, resolve_params, world_module
 
 
 def make_world(name: str, agents: list[AgentSlot], *layers: dict[str, Any]) -> World:
     """Build world `name` for `agents`, parameters = defaults overlaid by `layers` (checked)."""
     cat = catalog(name)
     params = resolve_params(cat, *layers)
-    module = importlib.import_module(WORLD_MODULES[name])
-    return module.make(params, agents)
+    return world_module(name).make(params, agents)
 
 
 __all__ = ["AgentSlot", "World", "catalog", "make_world", "resolve_params"]

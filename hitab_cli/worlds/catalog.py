@@ -29,6 +29,7 @@ class SensorInfo:
     values: tuple[str, ...] = ()
     params: tuple[str, ...] = ()
     doc: str = ""
+    range: tuple[float, float] | None = None  # the values it can report, in `unit`
 
 
 @dataclass(frozen=True)
@@ -74,6 +75,14 @@ def param(default, type_, unit="", doc="", low=None, high=None) -> ParamInfo:
 
 
 @dataclass(frozen=True)
+class MetricInfo:
+    """A task metric a world reports per episode (`hitab run`'s table)."""
+
+    unit: str = ""
+    doc: str = ""
+
+
+@dataclass(frozen=True)
 class WorldCatalog:
     """Everything a spec may name in one world."""
 
@@ -82,12 +91,42 @@ class WorldCatalog:
     params: dict[str, ParamInfo]
     targets: dict[str, tuple[str, ...]] = field(default_factory=dict)
     doc: str = ""
+    metrics: dict[str, MetricInfo] = field(default_factory=dict)
 
 
+#: The built-in worlds: name -> the module with `CATALOG` and `make(params, agents)`.
 WORLD_MODULES = {
     "boxpush": "hitab_cli.worlds.boxpush",
     "soccer": "hitab_cli.worlds.soccer",
 }
+
+#: Entry-point group through which an installed package provides a world.
+ENTRY_POINT_GROUP = "hitab.worlds"
+
+_plugins: dict[str, str] | None = None
+
+
+def plugin_modules() -> dict[str, str]:
+    """Worlds of installed packages (entry points `hitab.worlds`): name -> module. Read once;
+    nothing is imported until a world is used."""
+    global _plugins
+    if _plugins is None:
+        from importlib.metadata import entry_points
+
+        _plugins = {ep.name: ep.value.partition(":")[0]
+                    for ep in entry_points(group=ENTRY_POINT_GROUP)
+                    if ep.name not in WORLD_MODULES}
+    return _plugins
+
+
+def world_modules() -> dict[str, str]:
+    """Every world hitab can simulate, built-in first: name -> module."""
+    return {**WORLD_MODULES, **plugin_modules()}
+
+
+def is_catalog_file(world: str) -> bool:
+    """Whether a world's name is a catalog file (`world "robot.json"`) rather than a name."""
+    return world.endswith(".json")
 
 
 def suggest(name: str, choices) -> str:
@@ -96,13 +135,41 @@ def suggest(name: str, choices) -> str:
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 
+def unknown_world(world: str) -> str:
+    """The message for a world name hitab does not know."""
+    known = world_modules()
+    return (f"unknown world {world!r}{suggest(world, known)}; known worlds: "
+            f"{', '.join(sorted(known))} (hitab worlds lists them; a plugin world needs its "
+            f"package installed)")
+
+
+def world_module(world: str):
+    """The module of a world by name (built-in or plugin); raises WorldError if unknown."""
+    modules = world_modules()
+    if world not in modules:
+        if is_catalog_file(world):
+            raise WorldError(f"world {world!r} is a catalog file: it describes a served robot "
+                             f"but cannot be simulated; drive the robot with --world "
+                             f"tcp://HOST:PORT")
+        raise WorldError(unknown_world(world))
+    try:
+        return importlib.import_module(modules[world])
+    except ImportError as exc:
+        raise WorldError(f"world {world!r}: cannot import its module {modules[world]!r}: "
+                         f"{exc}") from None
+
+
 def catalog(world: str) -> WorldCatalog:
-    """The catalog of a world by name; raises WorldError for an unknown world."""
-    if world not in WORLD_MODULES:
-        raise WorldError(f"unknown world {world!r}{suggest(world, WORLD_MODULES)}; "
-                         f"known worlds: {', '.join(sorted(WORLD_MODULES))}")
-    module = importlib.import_module(WORLD_MODULES[world] + ".catalog")
-    return module.CATALOG
+    """The catalog of a world by name, or of a catalog file (a path ending in .json);
+    raises WorldError for an unknown world or a bad file."""
+    if is_catalog_file(world) and world not in world_modules():
+        from hitab_cli.worlds.describe import read_catalog
+
+        return read_catalog(world)
+    cat = getattr(world_module(world), "CATALOG", None)
+    if not isinstance(cat, WorldCatalog):
+        raise WorldError(f"world {world!r}: its module has no CATALOG (a WorldCatalog)")
+    return cat
 
 
 def coerce_param(cat: WorldCatalog, name: str, value: Any) -> Any:

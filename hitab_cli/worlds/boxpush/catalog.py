@@ -14,7 +14,8 @@ Frame and sign conventions, shared with everything that reads this world:
 
 from __future__ import annotations
 
-from hitab_cli.worlds.catalog import ActionInfo, KindInfo, ParamInfo, SensorInfo, WorldCatalog, param
+from hitab_cli.worlds.catalog import (ActionInfo, KindInfo, MetricInfo, ParamInfo, SensorInfo,
+                                      WorldCatalog, param)
 
 _DRIVE = ActionInfo(
     args={"speed": "m/s"},
@@ -122,8 +123,20 @@ PARAMS: dict[str, ParamInfo] = {
                         "episode needs to succeed.", 0.0, 1.0),
 }
 
+METRICS: dict[str, MetricInfo] = {
+    "box_distance": MetricInfo("m", "How far the box's centre travelled along the push "
+                                    "direction."),
+    "max_abs_angle_deg": MetricInfo("deg", "Largest |true box angle| while pushing."),
+    "aligned_share": MetricInfo("", "Share of push time with |box angle| <= alpha."),
+    "push_seconds": MetricInfo("s", "Time the box was being pushed (moving)."),
+    "time": MetricInfo("s", "Simulated time of the episode."),
+    "squads_succeeded": MetricInfo("", "With several squads: how many succeeded."),
+    "squad_share": MetricInfo("", "With several squads: the share that succeeded."),
+}
+
 CATALOG = WorldCatalog(
     name="boxpush",
+    metrics=METRICS,
     kinds={"Flockbot": FLOCKBOT, "Pioneer": PIONEER},
     params=PARAMS,
     targets={},

@@ -38,7 +38,8 @@ Conventions shared by everything that reads this world:
 
 from __future__ import annotations
 
-from hitab_cli.worlds.catalog import ActionInfo, KindInfo, ParamInfo, SensorInfo, WorldCatalog, param
+from hitab_cli.worlds.catalog import (ActionInfo, KindInfo, MetricInfo, ParamInfo, SensorInfo,
+                                      WorldCatalog, param)
 
 #: Named field locations for `goto_position(P, L)`, (x, y) metres in the field frame.
 LOCATIONS: dict[str, tuple[float, float]] = {
@@ -266,8 +267,21 @@ PARAMS: dict[str, ParamInfo] = {
                        0.1, 60.0),
 }
 
+METRICS: dict[str, MetricInfo] = {
+    "time": MetricInfo("s", "Simulated time of the episode."),
+    "kicked": MetricInfo("", "Whether a kick hit the ball."),
+    "time_to_kick": MetricInfo("s", "Time of the first kick that hit the ball."),
+    "kicks": MetricInfo("", "Kicks that hit the ball."),
+    "kick_attempts": MetricInfo("", "Kicks tried."),
+    "passes": MetricInfo("", "Kicks by a player whose next touch was by a teammate."),
+    "shot": MetricInfo("", "Whether a kick was aimed between the posts."),
+    "goal": MetricInfo("", "Whether the ball went into the goal."),
+    "out": MetricInfo("", "Whether the ball left the field."),
+}
+
 CATALOG = WorldCatalog(
     name="soccer",
+    metrics=METRICS,
     kinds={"Humanoid": HUMANOID},
     params=PARAMS,
     targets={"P": OBJECTS, "R": OBJECTS, "L": tuple(LOCATIONS)},
