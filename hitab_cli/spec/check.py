@@ -15,6 +15,7 @@ from hitab_cli.spec import model as m
 from hitab_cli.spec.diagnostics import Diagnostic, error, warning
 from hitab_cli.spec.index import FeatureInfo, Index, Kind, suggest
 from hitab_cli.spec.parser import parse_text, read_source
+from hitab_cli.spec.uses import resolve_use
 from hitab_cli.spec.units import UNITS, dimension
 
 CLASSIFIERS = {
@@ -87,10 +88,9 @@ def _load_file(path: Path, files: list[m.SpecFile], diags: list[Diagnostic],
         return
     files.append(spec)
     for use in spec.uses:
-        target = (path.parent / use.path)
-        if not target.is_file():
-            diags.append(error("E112", f"used file {use.path!r} not found "
-                                       f"(looked in {str(path.parent) or '.'})", use.span))
+        target, why = resolve_use(use.path, path.parent)
+        if target is None:
+            diags.append(error("E112", why, use.span))
             continue
         _load_file(target, files, diags, sources, stack + [resolved], use)
 
