@@ -29,8 +29,8 @@ def bottom_up(index: Index) -> list[str]:
                 visit(s.behavior.name)
         kind = index.kinds.get(auto.agent)
         if kind is not None and kind.is_controller:
-            for j in kind.decl.joints:
-                for a in j.assignments:
+            for j in kind.behaviors.values():
+                for a in getattr(j, "assignments", ()):
                     if a.behavior.name in index.automata:
                         visit(a.behavior.name)
         order.append(name)

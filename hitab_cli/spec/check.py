@@ -136,7 +136,7 @@ def _build_index(path: str, files: list[m.SpecFile], diags: list[Diagnostic]) ->
                 diags.append(error("E100", f"no agent kind or controller {ext.name!r} to extend"
                                            f"{suggest(ext.name, index.kinds)}", ext.span))
                 continue
-            _add_members(kind, ext, diags)
+            _add_members(kind, _extension_fits(kind, ext, diags), diags)
     for ts in index.targets.values():
         seen: dict[str, m.Span] = {}
         for item in ts.items:
@@ -145,6 +145,32 @@ def _build_index(path: str, files: list[m.SpecFile], diags: list[Diagnostic]) ->
                                    item.span))
             seen[item.name] = item.span
     return index
+
+
+def _extension_fits(kind: Kind, ext: m.AgentDecl, diags: list[Diagnostic]) -> m.AgentDecl:
+    """`ext` without the members its kind cannot take (each reported): a controller takes
+    derived features and joint behaviors, a robot kind features and behaviors."""
+    from dataclasses import replace
+
+    what = "a controller" if kind.is_controller else "an agent kind"
+    features = []
+    for f in ext.features:
+        if kind.is_controller and isinstance(f, m.SensorFeature):
+            diags.append(error("E116", f"{kind.name} is a controller: it reads no sensors; "
+                                       f"give it derived features (all, any, count, mean, "
+                                       f"min, max, slot.Feature, behavior(slot))", f.span))
+        else:
+            features.append(f)
+    behaviors = []
+    for b in ext.behaviors:
+        if kind.is_controller != isinstance(b, m.JointDecl):
+            want = "joint behaviors (joint NAME { slot: Behavior })" if kind.is_controller \
+                else "behaviors (behavior NAME: continuous <- action)"
+            diags.append(error("E116", f"{kind.name} is {what}: extend it with {want}",
+                               b.span))
+        else:
+            behaviors.append(b)
+    return replace(ext, features=tuple(features), behaviors=tuple(behaviors))
 
 
 def _kind(decl, diags: list[Diagnostic]) -> Kind:

@@ -313,6 +313,8 @@ class _ToModel:
         for mem in members:
             if mem.data == "behavior_decl":
                 behaviors.append(self.behavior_decl(mem))
+            elif mem.data == "joint_decl":  # only in an `extend` (of a controller)
+                behaviors.append(self.joint_decl(mem))
             elif mem.data == "sensor_feature":
                 features.append(self.sensor_feature(mem))
             else:
@@ -400,6 +402,11 @@ class _ToModel:
     def dotted(self, t) -> str:
         return ".".join(str(c) for c in t.children)
 
+    def joint_decl(self, c):
+        assigns = tuple(m.Assignment(str(a.children[0]), self.ref(a.children[1]), self.span(a))
+                        for a in c.children[1:])
+        return m.JointDecl(str(c.children[0]), assigns, self.span(c))
+
     def controller_decl(self, t):
         name, *rest = t.children
         slots, features, joints = [], [], []
@@ -411,9 +418,7 @@ class _ToModel:
             elif c.data == "derived_feature":
                 features.append(self.derived_feature(c))
             else:
-                assigns = tuple(m.Assignment(str(a.children[0]), self.ref(a.children[1]),
-                                             self.span(a)) for a in c.children[1:])
-                joints.append(m.JointDecl(str(c.children[0]), assigns, self.span(c)))
+                joints.append(self.joint_decl(c))
         return "controllers", m.ControllerDecl(str(name), tuple(slots), tuple(features),
                                                tuple(joints), self.span(t))
 
