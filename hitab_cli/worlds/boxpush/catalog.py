@@ -28,6 +28,30 @@ _ODOMETRY = SensorInfo(
     doc="Travelled: how far the robot has come along its starting heading since the episode "
         "began (wheel odometry; negative when it backed up).")
 
+_FRAME = ("in the squad's push frame: origin at the box's starting centre, y along the push "
+          "direction, x to the right seen from behind (ground truth)")
+#: Sensors every robot kind of this world has besides its own (pose and the box).
+COMMON_SENSORS: dict[str, SensorInfo] = {
+    "pose.x": SensorInfo(kind="continuous", unit="m",
+                         doc=f"The robot's own x (centre) {_FRAME}."),
+    "pose.y": SensorInfo(kind="continuous", unit="m",
+                         doc=f"The robot's own y (centre) {_FRAME}; < 0 behind the box's start."),
+    "pose.heading": SensorInfo(kind="toroidal", unit="rad",
+                               doc="The robot's own heading relative to the push direction, "
+                                   "> 0 turned left (ground truth)."),
+    "box.travel": SensorInfo(kind="continuous", unit="m",
+                             doc="How far the squad's box has moved along the push direction "
+                                 "since the episode began (the box_distance metric)."),
+    "box.x": SensorInfo(kind="continuous", unit="m",
+                        doc=f"The box's sideways drift: its centre's x {_FRAME}."),
+    "box.distance": SensorInfo(kind="continuous", unit="m",
+                               doc="Distance from the robot's centre to the box's centre "
+                                   "(ground truth)."),
+    "box.bearing": SensorInfo(kind="toroidal", unit="rad",
+                              doc="Bearing from the robot to the box's centre in the robot's "
+                                  "frame, > 0 to the left (ground truth)."),
+}
+
 FLOCKBOT = KindInfo(
     sensors={
         "bump": SensorInfo(
@@ -35,6 +59,7 @@ FLOCKBOT = KindInfo(
             doc="BumpPressed: whether the front bumper (within 50 deg of the heading) is "
                 "pressed: something within `flockbot.bump_reach` of it (the bumper's travel)."),
         "odometry": _ODOMETRY,
+        **COMMON_SENSORS,
     },
     actions={"drive": _DRIVE, "stop": _STOP},
     placements=("left", "right"),
@@ -55,6 +80,7 @@ PIONEER = KindInfo(
                 "scan within `laser.line_range`, relative to the Pioneer's lateral axis; "
                 "> 0 when the box's left end is ahead. 0.0 when no line is found."),
         "odometry": _ODOMETRY,
+        **COMMON_SENSORS,
     },
     actions={"drive": _DRIVE, "stop": _STOP},
     placements=("middle",),

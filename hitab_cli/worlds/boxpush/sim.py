@@ -22,7 +22,7 @@ import pymunk
 from hitab_cli.errors import WorldError
 from hitab_cli.worlds.base import AgentSlot, World
 from hitab_cli.worlds.boxpush import laser
-from hitab_cli.worlds.boxpush.catalog import CATALOG
+from hitab_cli.worlds.boxpush.catalog import CATALOG, COMMON_SENSORS
 from hitab_cli.worlds.catalog import suggest
 
 
@@ -492,7 +492,36 @@ class BoxPushWorld(World):
             return lambda: "true" if self._bumped(agent) else "false"
         if sensor == "odometry":
             return lambda: self._odometry(agent)
+        if sensor in COMMON_SENSORS:
+            return partial(self._frame_sensor, agent, sensor)
         return lambda: self._laser_feature(sensor, agent)
+
+    def _frame_sensor(self, agent: str, sensor: str) -> float:
+        """A pose or box sensor (COMMON_SENSORS in the catalog): ground truth in the squad's
+        push frame (origin at the box's start, y forward, x right seen from behind)."""
+        if self.space is None:
+            raise WorldError("the world has not been reset yet")
+        robot = self.robots[agent]
+        lane = robot["lane"]
+        sx, sy = lane["start"]
+        x, y, a = _pose(robot["body"])
+        if sensor == "pose.x":
+            return float(x - sx)
+        if sensor == "pose.y":
+            return float(y - sy)
+        if sensor == "pose.heading":
+            return float((a - math.pi / 2 + math.pi) % (2 * math.pi) - math.pi)
+        bx, by, _ = _pose(lane["box"])
+        if sensor == "box.travel":
+            return _travel(lane)
+        if sensor == "box.x":
+            return float(bx - sx)
+        dx, dy = bx - x, by - y
+        if sensor == "box.distance":
+            return float(math.hypot(dx, dy))
+        ahead = dx * math.cos(a) + dy * math.sin(a)
+        left = -dx * math.sin(a) + dy * math.cos(a)
+        return float(math.atan2(left, ahead))
 
     def _sensor_error(self, agent: str, sensor: str, args: tuple) -> WorldError | None:
         """What reading `sensor` with `args` on agent `agent` raises, if anything."""
@@ -527,6 +556,8 @@ class BoxPushWorld(World):
             return None
         if sensor == "odometry":
             return self._odometry_table
+        if sensor in COMMON_SENSORS:
+            return None
         return partial(self._laser_table, sensor)
 
     def _tabled(self, key: str, make: Callable[[], Mapping[str, Any]]) -> Mapping[str, Any]:

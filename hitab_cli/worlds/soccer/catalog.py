@@ -32,7 +32,8 @@ Conventions shared by everything that reads this world:
   passes (a kick by X whose next touch is by teammate Y), shot (a kick aimed between the
   posts), goal, out, time.
 - Targets: parameters P and R take a player (an agent id of the team) or an object
-  ("Ball", "Goal"); L takes a named field location (see LOCATIONS, metres in the field
+  ("Ball", "Goal"); T (distance_to, bearing_to) a player, an object or a location; L takes a
+  named field location (see LOCATIONS, metres in the field
   frame; "PenaltyMark" follows field.length and penalty.distance).
 """
 
@@ -113,6 +114,26 @@ SENSORS: dict[str, SensorInfo] = {
         doc="Distance to the ball from the robot's world model: its last sighting of the "
             "ball in field coordinates, measured from its current pose (camera.up.far "
             "before the first sighting)."),
+    "pose.x": SensorInfo(
+        kind="continuous", unit="m",
+        doc="The robot's own x in the field frame (towards the attacker goal from the centre "
+            "spot): its true pose, as the set-play behaviours' localization has it."),
+    "pose.y": SensorInfo(
+        kind="continuous", unit="m",
+        doc="The robot's own y in the field frame (to the left seen from the own goal)."),
+    "pose.heading": SensorInfo(
+        kind="toroidal", unit="rad",
+        doc="The robot's own heading in the field frame, CCW from +x (0: facing the attacker "
+            "goal)."),
+    "distance_to": SensorInfo(
+        kind="continuous", unit="m", params=("T",),
+        doc="DistanceTo(T): metres from the robot's centre to target T: a player (its true "
+            "position), Goal (the goal's centre), a named location, or Ball (this robot's "
+            "last sighting in field coordinates; camera.up.far before the first one)."),
+    "bearing_to": SensorInfo(
+        kind="toroidal", unit="rad", params=("T",),
+        doc="BearingTo(T): bearing from the robot to target T (as for distance_to), in the "
+            "robot frame; > 0 to the left (0 for the Ball before the first sighting)."),
 }
 
 _TURN = "at walk.turn rad/s (continuous)"
@@ -284,9 +305,11 @@ CATALOG = WorldCatalog(
     metrics=METRICS,
     kinds={"Humanoid": HUMANOID},
     params=PARAMS,
-    targets={"P": OBJECTS, "R": OBJECTS, "L": tuple(LOCATIONS)},
+    targets={"P": OBJECTS, "R": OBJECTS, "L": tuple(LOCATIONS),
+             "T": OBJECTS + tuple(LOCATIONS)},
     doc="Kid-size humanoid soccer (RoboCup paper): penalty kicks (section 4) and two-robot "
-        "set plays (section 5) on a 6 x 4 m field. P and R also take the team's agent ids. "
+        "set plays (section 5) on a 6 x 4 m field. P, R and T also take the team's agent "
+        "ids. "
         "Penalty success: the first kick hits the ball within penalty.limit; set-play "
         "success: two completed passes and a shot.",
 )

@@ -345,6 +345,14 @@ class SoccerWorld(World):
                 return self.params["camera.up.far"]
             x, y, _ = r.pose
             return math.hypot(est[0] - x, est[1] - y)
+        if sensor == "pose.x":
+            return r.pose[0]
+        if sensor == "pose.y":
+            return r.pose[1]
+        if sensor == "pose.heading":
+            return wrap(r.pose[2])
+        if sensor in ("distance_to", "bearing_to"):
+            return self._toward(r, args[0], sensor == "distance_to")
         target = self._target(args[0], "player or object", self._players_objects())
         if sensor == "ready":
             if target == "Goal":
@@ -356,6 +364,21 @@ class SoccerWorld(World):
         if target in OBJECTS:
             return "false"
         return "true" if self.time < self.robots[target].kick_until else "false"
+
+    def _toward(self, r, name: Any, distance: bool) -> float:
+        """distance_to / bearing_to target `name` from robot `r` (see the catalog)."""
+        choices = self._players_objects() + list(self.locations)
+        target = self._target(name, "player, object or location", choices)
+        if target == "Ball":
+            at = r.vision.ball_field
+            if at is None:
+                return self.params["camera.up.far"] if distance else 0.0
+        elif target in self.locations:
+            at = self.locations[target]
+        else:
+            at = self._place(target)
+        ex, ey = to_robot(r.pose, at)
+        return math.hypot(ex, ey) if distance else math.atan2(ey, ex)
 
     # ----- actions ------------------------------------------------------------------------
 
