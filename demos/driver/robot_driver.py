@@ -1,17 +1,19 @@
 #!/usr/bin/env python3
-"""An example robot driver: the *world side* of the hitab world protocol, version 1.
+"""An example robot driver: the *world side* of the hitab world protocol, versions 1 and 2.
 
-It serves a box-pushing lab (two Flockbots with bump sensors, a Pioneer with a laser) to hitab
-clients (`hitab train|run|replay --world tcp://HOST:PORT`). Everything about the protocol here
-was written from docs/protocol.md alone, with the standard library (asyncio, json): nothing is
-imported from hitab's protocol code. Only `Robots` below touches hardware, and in this example
-the "hardware" is hitab's box-pushing simulation; a real driver puts its robot SDK or its ROS 2
-topics there and keeps the rest.
+It serves a lab of robots to hitab clients (`hitab train|run|replay --world tcp://HOST:PORT`),
+and describes them in its hello (version 2), so `hitab worlds tcp://HOST:PORT --json >
+rover.json` saves what they offer and a spec can name that file as its world. Everything
+about the protocol here was written from docs/protocol.md alone, with the standard library
+(asyncio, json): nothing is imported from hitab's protocol code. Only the lab classes touch
+"hardware"; a real driver puts its robot SDK or its ROS 2 topics there and keeps the rest.
 
-    python demos/driver/robot_driver.py --port 5050 [--speed 5] [--seed 1] [--token T]
+    python demos/driver/robot_driver.py --port 5050 [--lab rover|boxpush] [--speed 5] [--seed 1]
 
-It prints `listening on tcp://HOST:PORT` once it accepts connections, and stops on Ctrl-C or
-SIGTERM, saying bye to its clients.
+`--lab rover` (the default) is a robot kind of this lab's own, simulated here in a few lines
+of plain Python: a rover with a sonar and a compass in a walled room. `--lab boxpush` serves
+hitab's box-pushing simulation instead (two Flockbots and a Pioneer). It prints `listening on
+tcp://HOST:PORT` once it accepts connections, and stops on Ctrl-C or SIGTERM, saying bye.
 """
 
 from __future__ import annotations
@@ -22,46 +24,201 @@ import hmac
 import ipaddress
 import json
 import math
+import random
 import signal
 import sys
 
 PROTOCOL = "hitab-world"
-VERSION = 1
+VERSIONS = (1, 2)              # hello says version 1 (the oldest) and lists both
 MAX_LINE = 65536
 SEND_LIMIT = 256 * 1024        # unsent bytes past which a client gets no more ticks until it reads
 SEND_MAX = 8 * 1024 * 1024     # past this it is dropped (overloaded)
 
-# ---------------------------------------------------------------------------- the lab's robots
-# What this lab has, described the way hello announces it (units SI, angles in radians).
-
-ROBOTS = [("left", "Flockbot", "left"), ("right", "Flockbot", "right"),
-          ("pioneer", "Pioneer", "middle")]
-DRIVE = {"args": {"speed": "m/s"}, "oneshot": False, "params": []}
-STOP = {"args": {}, "oneshot": False, "params": []}
-KINDS = {
-    "Flockbot": {"sensors": {"bump": {"kind": "categorical", "unit": "",
-                                      "values": ["false", "true"], "params": []}},
-                 "actions": {"drive": DRIVE, "stop": STOP}},
-    "Pioneer": {"sensors": {"laser.distance": {"kind": "continuous", "unit": "m", "values": [],
-                                               "params": []},
-                            "laser.box_angle": {"kind": "continuous", "unit": "rad",
-                                                "values": [], "params": []}},
-                "actions": {"drive": DRIVE, "stop": STOP}},
-}
+# ---------------------------------------------------------------------------- the labs
+# What a lab has, described the way hello announces it (units SI, angles in radians).
 
 
-class Robots:
-    """The hardware seam. Here: hitab's box-pushing simulation stands in for the robots."""
+def sensor(kind: str, unit: str = "", doc: str = "", values=(), params=(), range_=None) -> dict:
+    return {"kind": kind, "unit": unit, "values": list(values), "params": list(params),
+            "range": list(range_) if range_ else None, "doc": doc}
+
+
+def action(doc: str, args: dict | None = None, oneshot: bool = False) -> dict:
+    return {"args": dict(args or {}), "oneshot": oneshot, "params": [], "doc": doc}
+
+
+def version1_kinds(kinds: dict) -> dict:
+    """The `kinds` of a version-1 hello: sensors and actions without their descriptions."""
+    keep_s, keep_a = ("kind", "unit", "values", "params"), ("args", "oneshot", "params")
+    return {k: {"sensors": {n: {f: s[f] for f in keep_s} for n, s in v["sensors"].items()},
+                "actions": {n: {f: a[f] for f in keep_a} for n, a in v["actions"].items()}}
+            for k, v in kinds.items()}
+
+
+class RoverLab:
+    """A robot kind of this lab's own: one rover in a walled square room. Differential drive,
+    a sonar looking straight ahead, a compass, a bumper, and a beeper."""
+
+    WORLD = "rover"
+    ROBOTS = [("rover", "Rover", "dock")]
+    KINDS = {"Rover": {
+        "doc": "A 0.3 m round differential-drive rover with a forward sonar (0.02-4 m), a "
+               "compass and a front bumper. Placement `dock`: near the room's south wall.",
+        "placements": ["dock"],
+        "sensors": {
+            "sonar": sensor("continuous", "m", "Range to the nearest wall straight ahead "
+                            "(0.02-4 m; 4 when nothing is nearer), from the rover's front.",
+                            range_=(0.02, 4.0)),
+            "compass": sensor("toroidal", "rad", "Heading, CCW from east (0: east, pi/2: "
+                              "north)."),
+            "bumper": sensor("categorical", "", "Whether the front bumper touches a wall.",
+                             values=("false", "true")),
+        },
+        "actions": {
+            "drive": action("Drive straight at `speed` (negative backs up) until told "
+                            "otherwise; a wall stops it.", {"speed": "m/s"}),
+            "spin": action("Turn in place at `rate` (> 0 counter-clockwise).",
+                           {"rate": "rad/s"}),
+            "stop": action("Stand still."),
+            "beep": action("Beep once (busy 0.5 s, standing still).", oneshot=True),
+        },
+    }}
+    PARAMS = {"room.size": {"type": "float", "default": 5.0, "unit": "m", "low": 2.0,
+                            "high": 50.0, "doc": "Side of the square room."},
+              "episode.seconds": {"type": "float", "default": 60.0, "unit": "s", "low": 1.0,
+                                  "high": 3600.0, "doc": "Time limit of an episode."}}
+    METRICS = {"distance": {"unit": "m", "doc": "Distance driven."},
+               "bumps": {"unit": "", "doc": "Times the bumper hit a wall."},
+               "beeps": {"unit": "", "doc": "Beeps."},
+               "time": {"unit": "s", "doc": "Time of the episode."}}
+    DOC = ("A lab's own rover in a walled room (served by demos/driver/robot_driver.py). "
+           "Success: 20 m driven without touching a wall.")
+    RADIUS = 0.15
+
+    def __init__(self, seed: int, control_rate: float) -> None:
+        self.rate = control_rate
+        self.params = {n: p["default"] for n, p in self.PARAMS.items()}
+        self.reset(seed)
+
+    def reset(self, seed: int) -> None:
+        rng = random.Random(f"rover:{seed}")
+        half = self.params["room.size"] / 2
+        self.seed, self.tick, self.time = seed, 0, 0.0
+        self.x, self.y = rng.uniform(-0.5, 0.5), -half + 0.6
+        self.h = math.pi / 2 + rng.uniform(-0.3, 0.3)
+        self.speed = self.rate_cmd = 0.0
+        self.busy_until, self.bumped = -1.0, False
+        self.driven, self.bumps, self.beeps = 0.0, 0, 0
+
+    def _ahead(self) -> float:
+        """Distance from the centre to the wall straight ahead."""
+        half = self.params["room.size"] / 2
+        c, s = math.cos(self.h), math.sin(self.h)
+        ts = [(half - self.x) / c if c > 1e-9 else math.inf,
+              (-half - self.x) / c if c < -1e-9 else math.inf,
+              (half - self.y) / s if s > 1e-9 else math.inf,
+              (-half - self.y) / s if s < -1e-9 else math.inf]
+        return min(ts)
+
+    def step(self) -> None:
+        dt = 1.0 / self.rate
+        moving = self.time >= self.busy_until
+        if moving:
+            self.h = (self.h + self.rate_cmd * dt + math.pi) % (2 * math.pi) - math.pi
+            room = self._ahead() - self.RADIUS
+            step = self.speed * dt
+            if step > room:                          # the wall stops it
+                step = max(0.0, room)
+                if not self.bumped:
+                    self.bumps += 1
+                self.bumped = True
+            elif step < 0 or room > 0.005:
+                self.bumped = False
+            self.x += step * math.cos(self.h)
+            self.y += step * math.sin(self.h)
+            self.driven += abs(step)
+        self.tick += 1
+        self.time = round(self.tick * dt, 9)
+
+    def read(self, robot: str, name: str):
+        if name == "sonar":
+            return min(4.0, max(0.02, self._ahead() - self.RADIUS))
+        if name == "compass":
+            return self.h
+        if name == "bumper":
+            return "true" if self.bumped or self._ahead() - self.RADIUS < 0.005 else "false"
+        raise ValueError(f"no sensor {name!r}")
+
+    def command(self, robot: str, name: str, args: dict) -> None:
+        for value in args.values():
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value) or abs(value) > 2.0:
+                raise ValueError(f"{name}: arguments must be numbers within +/-2, got {args}")
+        if name == "drive":
+            self.speed, self.rate_cmd = float(args.get("speed", 0.0)), 0.0
+        elif name == "spin":
+            self.speed, self.rate_cmd = 0.0, float(args.get("rate", 0.0))
+        elif name == "stop":
+            self.speed = self.rate_cmd = 0.0
+        elif name == "beep":
+            self.speed = self.rate_cmd = 0.0
+            self.busy_until = self.time + 0.5
+            self.beeps += 1
+
+    def stop(self, robot: str) -> None:
+        self.command(robot, "stop", {})
+
+    def busy(self, robot: str) -> bool:
+        return self.time < self.busy_until
+
+    def finished(self) -> bool:
+        return self.time >= self.params["episode.seconds"] - 1e-9
+
+    def truth(self) -> dict:
+        return {"rover": {"x": self.x, "y": self.y, "heading": self.h}}
+
+    def metrics(self) -> tuple[dict, bool]:
+        m = {"distance": round(self.driven, 6), "bumps": self.bumps, "beeps": self.beeps,
+             "time": self.time}
+        return m, self.driven >= 20.0 and self.bumps == 0
+
+
+DRIVE = action("Drive straight ahead at `speed` (negative backs up).", {"speed": "m/s"})
+STOP = action("Stop and hold still.")
+
+
+class BoxPushLab:
+    """A box-pushing lab: hitab's box-pushing simulation stands in for the robots."""
+
+    WORLD = "boxpush"
+    ROBOTS = [("left", "Flockbot", "left"), ("right", "Flockbot", "right"),
+              ("pioneer", "Pioneer", "middle")]
+    KINDS = {
+        "Flockbot": {"doc": "", "placements": ["left", "right"],
+                     "sensors": {"bump": sensor("categorical", "", "Front bumper pressed.",
+                                                values=("false", "true"))},
+                     "actions": {"drive": DRIVE, "stop": STOP}},
+        "Pioneer": {"doc": "", "placements": ["middle"],
+                    "sensors": {"laser.distance": sensor("continuous", "m",
+                                                         "Distance to the box."),
+                                "laser.box_angle": sensor("continuous", "rad",
+                                                          "Angle of the box.")},
+                    "actions": {"drive": DRIVE, "stop": STOP}},
+    }
+    PARAMS: dict = {}
+    METRICS: dict = {}
+    DOC = "Box pushing with two Flockbots and a Pioneer (hitab's simulation as the robots)."
 
     def __init__(self, seed: int, control_rate: float) -> None:
         from hitab_cli.worlds import AgentSlot, make_world
 
-        slots = [AgentSlot(name, kind, at) for name, kind, at in ROBOTS]
+        slots = [AgentSlot(name, kind, at) for name, kind, at in self.ROBOTS]
         self.sim = make_world("boxpush", slots, {"seed": seed, "control_rate": control_rate,
                                                  "physics_rate": control_rate * 10})
         self.sim.reset(seed)
         self.params = {k: v for k, v in self.sim.params.items()
                        if isinstance(v, (int, float, str, bool))}
+        self.seed = self.sim.seed
 
     @property
     def tick(self) -> int:
@@ -73,6 +230,7 @@ class Robots:
 
     def reset(self, seed: int) -> None:
         self.sim.reset(seed)
+        self.seed = seed
 
     def step(self) -> None:
         self.sim.tick()
@@ -167,14 +325,16 @@ class Client:
 
 
 class Driver:
-    def __init__(self, robots: Robots, control_rate: float, speed: float, token: str | None,
+    def __init__(self, robots: RoverLab | BoxPushLab, control_rate: float, speed: float, token: str | None,
                  timeout: float) -> None:
         self.robots, self.rate, self.speed = robots, control_rate, speed
         self.token, self.timeout = token, timeout
-        self.kinds = {name: kind for name, kind, _ in ROBOTS}
+        self.roster = robots.ROBOTS
+        self.kinds = {name: kind for name, kind, _ in self.roster}
+        self.kind_info = robots.KINDS
         self.claims: dict[str, Client] = {}
         self.clients: list[Client] = []
-        self.episode, self.seed = 1, robots.sim.seed
+        self.episode, self.seed = 1, robots.seed
         self.clock = 0.0                              # world seconds, never reset
         self.stale_ticks = max(2, round(0.5 * control_rate))
         self.next_id = 1
@@ -214,7 +374,7 @@ class Driver:
 
     def observe(self, c: Client, cache: dict) -> dict:
         out = {}
-        for robot, _, _ in ROBOTS:
+        for robot, _, _ in self.roster:
             if robot not in c.claims and robot not in c.subs:
                 continue
             values, errors = {}, {}
@@ -244,14 +404,16 @@ class Driver:
         c = Client(f"c{self.next_id}", writer, authed=self.token is None, now=self.clock)
         self.next_id += 1
         self.clients.append(c)
-        c.send({"type": "hello", "protocol": PROTOCOL, "version": VERSION, "world": "boxpush",
+        c.send({"type": "hello", "protocol": PROTOCOL, "version": VERSIONS[0],
+                "versions": list(VERSIONS), "world": self.robots.WORLD,
                 "control_rate": self.rate, "speed": self.speed,
                 "auth": "token" if self.token else "none", "client": c.cid,
                 "max_line": MAX_LINE, "client_timeout": self.timeout,
                 "stale_ticks": self.stale_ticks, **self.clock_fields(), "seed": self.seed,
                 "agents": [{"id": n, "kind": k, "at": at, "claimed": n in self.claims}
-                           for n, k, at in ROBOTS],
-                "kinds": KINDS, "targets": {}, "params": self.robots.params})
+                           for n, k, at in self.roster],
+                "kinds": version1_kinds(self.kind_info), "targets": {},
+                "params": self.robots.params, "catalog": self.catalog()})
         buf, skipping = b"", False
         try:
             while not c.closed:
@@ -280,6 +442,13 @@ class Driver:
             pass
         finally:
             self.drop(c)
+
+    def catalog(self) -> dict:
+        """The lab's whole description: what version 2's hello carries (docs/protocol.md)."""
+        lab = self.robots
+        return {"format": "hitab-world-catalog", "version": 1, "name": lab.WORLD,
+                "doc": lab.DOC, "kinds": lab.KINDS, "params": lab.PARAMS, "targets": {},
+                "metrics": lab.METRICS}
 
     def drop(self, c: Client) -> None:
         if c in self.clients:
@@ -345,9 +514,9 @@ class Driver:
         return list(dict.fromkeys(robots))
 
     def on_auth(self, c, msg, re):
-        version = need(msg, "version", int, "an integer", optional=True) or VERSION
-        if version != VERSION:
-            raise Refused("bad_version", f"this world speaks version {VERSION}")
+        version = need(msg, "version", int, "an integer", optional=True) or VERSIONS[0]
+        if version not in VERSIONS:
+            raise Refused("bad_version", f"this world speaks versions {VERSIONS}")
         if self.token is not None:
             token = msg.get("token") if isinstance(msg.get("token"), str) else ""
             if not hmac.compare_digest(token.encode(), self.token.encode()):
@@ -393,7 +562,7 @@ class Driver:
             robot = self.robot(item)
             sensor = need({**item, "type": "subscribe"}, "sensor", str, "a sensor name")
             args = item.get("args") or []
-            sensors = KINDS[self.kinds[robot]]["sensors"]
+            sensors = self.kind_info[self.kinds[robot]]["sensors"]
             if sensor not in sensors:
                 raise Refused("unknown_sensor", f"{robot} has no sensor {sensor!r}; it has "
                               f"{', '.join(sensors)}", agent=robot, sensor=sensor)
@@ -440,7 +609,7 @@ class Driver:
         robot = self.check_command(c, msg)
         action = need(msg, "action", str, "an action name")
         args = need(msg, "args", dict, "an object", optional=True) or {}
-        actions = KINDS[self.kinds[robot]]["actions"]
+        actions = self.kind_info[self.kinds[robot]]["actions"]
         if action not in actions:
             raise Refused("unknown_action", f"{robot} has no action {action!r}", agent=robot,
                           action=action)
@@ -484,7 +653,7 @@ class Driver:
         return {"type": "status", **self.clock_fields(), "seed": self.seed,
                 "control_rate": self.rate, "speed": self.speed,
                 "claims": {n: (self.claims[n].cid if n in self.claims else None)
-                           for n, _, _ in ROBOTS},
+                           for n, _, _ in self.roster},
                 "clients": [{"client": o.cid, "name": o.name, "agents": o.claims}
                             for o in self.clients if o.authed]}
 
@@ -506,13 +675,16 @@ async def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--speed", type=float, default=1.0, help="world seconds per wall second")
     ap.add_argument("--rate", type=float, default=10.0, help="control ticks per second")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--lab", choices=("rover", "boxpush"), default="rover",
+                    help="the robots: this lab's own rover, or a box-pushing lab")
     ap.add_argument("--timeout", type=float, default=1.0,
                     help="fail-safe: stop a silent client's robots after this (world s)")
     args = ap.parse_args(argv)
     if not loopback(args.host) and not args.token:
         print("refusing to serve robots beyond this machine without --token", file=sys.stderr)
         return 2
-    driver = Driver(Robots(args.seed, args.rate), args.rate, args.speed, args.token,
+    lab = RoverLab if args.lab == "rover" else BoxPushLab
+    driver = Driver(lab(args.seed, args.rate), args.rate, args.speed, args.token,
                     args.timeout)
     server = await asyncio.start_server(driver.serve_client, args.host, args.port,
                                         limit=MAX_LINE * 2)

@@ -20,9 +20,9 @@ from collections import deque
 from typing import Any, Iterable
 
 from hitab_cli.errors import WorldError
-from hitab_cli.remote.protocol import (MAX_LINE, PROTOCOL, VERSION, LineReader, ProtocolError,
+from hitab_cli.remote.protocol import (MAX_LINE, PROTOCOL, VERSIONS, LineReader, ProtocolError,
                                        catalog_from_hello, decode, encode, jsonable, parse_url,
-                                       sensor_key)
+                                       sensor_key, spoken_version)
 from hitab_cli.worlds.base import AgentSlot, World
 
 # refusals of an act that only mean "not applied this tick"; anything else is raised
@@ -142,7 +142,8 @@ class RemoteWorld(World):
             raise RemoteError(f"the world at {self.url} wants a token: pass --token",
                               "unauthorized")
         try:
-            self._request("auth", token=self.token, version=VERSION, client=self.client_name)
+            self._request("auth", token=self.token, version=spoken_version(self.hello),
+                          client=self.client_name)
         except RemoteError as exc:
             if exc.code == "bad_token":
                 raise RemoteError(f"the world at {self.url} refused the token", exc.code) \
@@ -230,10 +231,11 @@ class RemoteWorld(World):
                     self._close_socket()
                     raise WorldGone(f"the world at {self.url} speaks "
                                     f"{msg.get('protocol')!r}, not {PROTOCOL}")
-                if msg.get("version") != VERSION:
+                if spoken_version(msg) is None:
                     self._close_socket()
                     raise WorldGone(f"the world at {self.url} speaks {PROTOCOL} version "
-                                    f"{msg.get('version')}; this hitab speaks {VERSION}")
+                                    f"{msg.get('version')}; this hitab speaks "
+                                    f"{', '.join(map(str, VERSIONS))}")
                 return msg   # lines after it stay in the reader for the reader thread
 
     def _read_loop(self, sock: socket.socket) -> None:
@@ -687,3 +689,13 @@ def subscriptions_for(program_or_team, agents: Iterable[str] | None = None) -> l
                 if sub not in out:
                     out.append(sub)
     return out
+
+
+def describe(url: str, token: str | None = None, timeout: float = 5.0):
+    """The catalog the world served at `url` describes itself with (its hello), claiming
+    nothing (`hitab worlds tcp://HOST:PORT`)."""
+    world = RemoteWorld(url, token, timeout=timeout, client="hitab worlds")
+    try:
+        return world.catalog
+    finally:
+        world.close()

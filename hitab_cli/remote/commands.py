@@ -121,9 +121,7 @@ def check_fits(setup, world: RemoteWorld) -> None:
     if has_squads(setup.program.index):
         raise WorldError("a team with a 'squad { }' block runs on the built-in world only; "
                          f"{where} cannot lay out squads")
-    if world.world_name != setup.world:
-        raise WorldError(f"{where} serves {world.world_name!r}; the spec is for "
-                         f"{setup.world!r}")
+    _check_catalog(setup.world, world, where)
     index = setup.program.index
     kinds = {a.id: a.kind for a in world.agents}
     problems: list[str] = []
@@ -151,6 +149,28 @@ def check_fits(setup, world: RemoteWorld) -> None:
                                 f"(behavior {decl.name})")
     if problems:
         raise WorldError(f"{where} does not fit the spec: " + "; ".join(dict.fromkeys(problems)))
+
+
+def _check_catalog(spec_world: str, world: RemoteWorld, where: str) -> None:
+    """The served world is the spec's: the same name, and for a world named by a catalog
+    file, the same robot kinds, sensors, actions and targets as the file."""
+    from hitab_cli.worlds.catalog import catalog, is_catalog_file
+    from hitab_cli.worlds.describe import differences
+
+    if not is_catalog_file(spec_world):
+        if world.world_name != spec_world:
+            raise WorldError(f"{where} serves {world.world_name!r}; the spec is for "
+                             f"{spec_world!r}")
+        return
+    saved = catalog(spec_world)
+    if world.world_name != saved.name:
+        raise WorldError(f"{where} serves {world.world_name!r}; the spec's catalog file "
+                         f"{spec_world} describes {saved.name!r}")
+    diff = differences(saved, world.catalog)
+    if diff:
+        raise WorldError(f"{where} does not match the spec's catalog file {spec_world}: "
+                         f"{'; '.join(diff)} (if the robot changed, save its description "
+                         f"again: hitab worlds {world.url} --json > {spec_world})")
 
 
 def attach(setup, world: RemoteWorld, seed: int | None = None) -> tuple[Any, RemoteWorld]:

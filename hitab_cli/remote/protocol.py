@@ -1,4 +1,4 @@
-"""The hitab world protocol, version 1: JSON Lines over TCP (see docs/protocol.md).
+"""The hitab world protocol, versions 1 and 2: JSON Lines over TCP (see docs/protocol.md).
 
 Encoding and decoding of messages, the line reader with its length limit, the checks every
 client message goes through on the world side, sensor keys, catalogs as plain data, and
@@ -15,7 +15,11 @@ from typing import Any, Iterator
 from hitab_cli.errors import WorldError
 
 PROTOCOL = "hitab-world"
-VERSION = 1
+#: The version this hitab speaks: 2 adds the world's whole catalog to the hello.
+VERSION = 2
+#: Every version a hitab world serves; its hello says "version": 1 (the oldest, so that
+#: version-1 clients keep working) and lists these in "versions".
+VERSIONS = (1, 2)
 MAX_LINE = 65536          # bytes per line, not counting its line feed
 MAX_ID = 64               # characters of a string request id
 
@@ -314,8 +318,26 @@ def kinds_data(catalog, kinds) -> dict[str, Any]:
     return out
 
 
+def spoken_version(hello: dict[str, Any]) -> int | None:
+    """The highest version both this hitab and the world of `hello` speak (None: none)."""
+    offered = hello.get("versions")
+    if not isinstance(offered, list):
+        offered = [hello.get("version")]
+    common = [v for v in offered if v in VERSIONS and not isinstance(v, bool)]
+    return max(common) if common else None
+
+
 def catalog_from_hello(hello: dict[str, Any]):
-    """A WorldCatalog built from a `hello` (kinds, targets; parameters typed by their values)."""
+    """The world's catalog from a `hello`: the `catalog` a version-2 world describes itself
+    with, else one built from the version-1 fields (kinds, targets; parameters typed by their
+    values)."""
+    if isinstance(hello.get("catalog"), dict):
+        from hitab_cli.worlds.describe import catalog_from_data
+
+        try:
+            return catalog_from_data(hello["catalog"], "the hello's catalog")
+        except WorldError as exc:
+            raise WorldError(f"the world's hello carries a bad catalog: {exc}") from None
     from hitab_cli.worlds.catalog import (ActionInfo, KindInfo, ParamInfo, SensorInfo,
                                           WorldCatalog)
 

@@ -21,7 +21,7 @@ from collections import deque
 from typing import Any, Callable
 
 from hitab_cli.errors import WorldError
-from hitab_cli.remote.protocol import (MAX_LINE, PROTOCOL, VERSION, LineReader, ProtocolError,
+from hitab_cli.remote.protocol import (MAX_LINE, PROTOCOL, VERSIONS, LineReader, ProtocolError,
                                        check_request, decode, encode, error, format_url,
                                        is_loopback, jsonable, kinds_data, request_id)
 
@@ -370,7 +370,8 @@ class WorldServer:
             v = jsonable(v)
             if v is not None:
                 params[str(k)] = v
-        return {"type": "hello", "protocol": PROTOCOL, "version": VERSION, "world": self.name,
+        return {"type": "hello", "protocol": PROTOCOL, "version": VERSIONS[0],
+                "versions": list(VERSIONS), "world": self.name,
                 "control_rate": self.control_rate, "speed": self.speed,
                 "auth": "token" if self.token else "none", "client": client.cid,
                 "max_line": self.max_line, "client_timeout": self.client_timeout,
@@ -380,7 +381,15 @@ class WorldServer:
                 "kinds": kinds_data(self.world.catalog, kinds),
                 "targets": {k: list(v) for k, v in getattr(self.world.catalog, "targets",
                                                            {}).items()},
-                "params": params}
+                "params": params, "catalog": self._catalog_data()}
+
+    def _catalog_data(self) -> dict[str, Any]:
+        """The world's catalog as the version-2 hello carries it (made once)."""
+        if getattr(self, "_described", None) is None:
+            from hitab_cli.worlds.describe import catalog_data
+
+            self._described = catalog_data(self.world.catalog)
+        return self._described
 
     def _clock_fields(self) -> dict[str, Any]:
         return {"episode": self.episode, "tick": int(self.world.ticks),
@@ -630,9 +639,9 @@ class WorldServer:
         return {"type": "ack", "re": re, **fields}
 
     def _do_auth(self, client, req, re):
-        if req["version"] != VERSION:
-            raise ProtocolError("bad_version", f"this world speaks {PROTOCOL} version {VERSION}, "
-                                f"not {req['version']}")
+        if req["version"] not in VERSIONS:
+            raise ProtocolError("bad_version", f"this world speaks {PROTOCOL} versions "
+                                f"{', '.join(map(str, VERSIONS))}, not {req['version']}")
         if self.token is not None:
             given = req["token"] or ""
             if not hmac.compare_digest(given.encode("utf-8"), self.token.encode("utf-8")):

@@ -99,7 +99,7 @@ def _build_index(path: str, files: list[m.SpecFile], diags: list[Diagnostic]) ->
     index = Index(path, files)
     main = files[0]
     if main.worlds:
-        index.world = main.worlds[0]
+        index.world = _world_by_file(main.worlds[0], Path(main.path).parent)
         for extra in main.worlds[1:]:
             diags.append(error("E101", "a spec selects one world; this is a second", extra.span))
     if main.teams:
@@ -171,6 +171,18 @@ def _extension_fits(kind: Kind, ext: m.AgentDecl, diags: list[Diagnostic]) -> m.
         else:
             behaviors.append(b)
     return replace(ext, features=tuple(features), behaviors=tuple(behaviors))
+
+
+def _world_by_file(decl: m.WorldDecl, base: Path) -> m.WorldDecl:
+    """A world named by a catalog file, with its path made relative to the current folder's
+    view of the spec (so the runtime finds the same file); a world name as it is."""
+    from dataclasses import replace
+
+    from hitab_cli.worlds.catalog import is_catalog_file
+
+    if not is_catalog_file(decl.name) or Path(decl.name).is_absolute():
+        return decl
+    return replace(decl, name=str(base / decl.name))
 
 
 def _kind(decl, diags: list[Diagnostic]) -> Kind:

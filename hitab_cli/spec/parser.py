@@ -292,7 +292,8 @@ class _ToModel:
 
     def world_decl(self, t):
         name, *settings = t.children
-        return "worlds", m.WorldDecl(str(name), tuple(self.setting(s) for s in settings),
+        name = _unquote(name) if name.type == "STRING" else str(name)
+        return "worlds", m.WorldDecl(name, tuple(self.setting(s) for s in settings),
                                      self.span(t))
 
     def setting(self, t):

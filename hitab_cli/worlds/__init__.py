@@ -10,9 +10,9 @@ from hitab_cli.worlds.catalog import catalog, resolve_params, world_module
 
 def make_world(name: str, agents: list[AgentSlot], *layers: dict[str, Any]) -> World:
     """Build world `name` for `agents`, parameters = defaults overlaid by `layers` (checked)."""
-    cat = catalog(name)
-    params = resolve_params(cat, *layers)
-    return world_module(name).make(params, agents)
+    module = world_module(name)  # first: a catalog file's world is refused as such
+    params = resolve_params(catalog(name), *layers)
+    return module.make(params, agents)
 
 
 __all__ = ["AgentSlot", "World", "catalog", "make_world", "resolve_params"]

@@ -192,9 +192,24 @@ def read_catalog(path: str | Path) -> WorldCatalog:
     return cat
 
 
+def signature(cat: WorldCatalog) -> dict[str, Any]:
+    """What a spec relies on in a catalog: per kind its placements, sensors (kind, unit,
+    values, parameters) and actions (arguments with units, one-shot, parameters), and the
+    target sets; descriptions and parameter defaults left out."""
+    return {"kinds": {n: {"placements": list(k.placements),
+                          "sensors": {sn: {"kind": sv.kind, "unit": sv.unit,
+                                           "values": list(sv.values), "params": list(sv.params)}
+                                      for sn, sv in k.sensors.items()},
+                          "actions": {an: {"args": dict(av.args), "oneshot": av.oneshot,
+                                           "params": list(av.params)}
+                                      for an, av in k.actions.items()}}
+                      for n, k in cat.kinds.items()},
+            "targets": {n: list(v) for n, v in cat.targets.items()}}
+
+
 def differences(expected: WorldCatalog, got: WorldCatalog, limit: int = 5) -> list[str]:
-    """What differs between two catalogs, as short sentences (kinds, sensors, actions, params)."""
-    a, b = catalog_data(expected), catalog_data(got)
+    """How `got` differs from `expected` in what a spec relies on (`signature`), as short
+    phrases: `kinds.Bot.sensors.dist is missing`, `... unit is "cm", expected "m"`."""
     out: list[str] = []
 
     def walk(x: Any, y: Any, path: str) -> None:
@@ -206,14 +221,11 @@ def differences(expected: WorldCatalog, got: WorldCatalog, limit: int = 5) -> li
                     out.append(f"{path}{k} is missing")
                 else:
                     walk(x[k], y[k], f"{path}{k}.")
-            for k in y:
-                if k not in x:
-                    out.append(f"{path}{k} is new")
+            out.extend(f"{path}{k} is new" for k in y if k not in x)
             return
         out.append(f"{path.rstrip('.')} is {json.dumps(y)}, expected {json.dumps(x)}")
 
-    for part in ("kinds", "targets", "params"):
-        walk(a[part], b[part], f"{part}.")
+    walk(signature(expected), signature(got), "")
     return out[:limit]
 
 

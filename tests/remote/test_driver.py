@@ -20,8 +20,8 @@ HANDCODED = ROOT / "specs" / "boxpush_handcoded.hitab"
 
 @pytest.fixture(scope="module")
 def driver():
-    proc, url = start_listening([PY, str(DRIVER), "--port", "0", "--speed", "20",
-                                 "--timeout", "5"])
+    proc, url = start_listening([PY, str(DRIVER), "--lab", "boxpush", "--port", "0",
+                                 "--speed", "20", "--timeout", "5"])
     yield url
     stop_process(proc)
 
@@ -84,8 +84,8 @@ def test_the_driver_speaks_the_documented_protocol(driver):
 
 
 def test_the_driver_wants_its_token():
-    proc, url = start_listening([PY, str(DRIVER), "--port", "0", "--speed", "10",
-                                 "--token", "t0k"])
+    proc, url = start_listening([PY, str(DRIVER), "--lab", "boxpush", "--port", "0",
+                                 "--speed", "10", "--token", "t0k"])
     try:
         with pytest.raises(RemoteError, match="wants a token"):
             RemoteWorld(url)

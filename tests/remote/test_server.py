@@ -195,7 +195,7 @@ def test_a_token_is_required_and_a_wrong_one_closes_the_connection(served, raws)
     assert bad.closed(timeout=3)
     assert any(m["type"] == "bye" for m in bad.seen)
     old = raw(server.url)
-    assert old.reply({"type": "auth", "token": "s3cret", "version": 2})["code"] == "bad_version"
+    assert old.reply({"type": "auth", "token": "s3cret", "version": 3})["code"] == "bad_version"
 
 
 def test_serving_beyond_loopback_needs_a_token():
