@@ -14,7 +14,8 @@ import pytest
 from hitab_cli.remote.protocol import catalog_from_hello, spoken_version
 from hitab_cli.remote.server import WorldServer
 from hitab_cli.worlds.describe import catalog_data, read_catalog
-from tests.remote import PY, ROOT, CATALOG, FakeWorld, Raw, start_listening, stop_process
+from tests.remote import (CATALOG, PY, ROOT, FakeWorld, Raw, check_schema, start_listening,
+                          stop_process)
 from tests.test_cli_check import hitab_command
 
 DRIVER = ROOT / "demos" / "driver" / "robot_driver.py"
@@ -43,6 +44,7 @@ def test_the_hello_carries_the_catalog_and_still_speaks_version_1():
     try:
         c = Raw(server.url)
         hello = c.hello
+        check_schema(hello, "world")
         assert hello["version"] == 1 and hello["versions"] == [1, 2]
         assert hello["catalog"] == catalog_data(CATALOG)
         assert catalog_from_hello(hello) == CATALOG
@@ -55,6 +57,9 @@ def test_the_hello_carries_the_catalog_and_still_speaks_version_1():
 
 
 def test_the_driver_describes_its_own_robot_as_the_saved_file(rover, tmp_path):
+    hello = Raw(rover).hello
+    check_schema(hello, "world")
+    assert hello["versions"] == [1, 2] and hello["catalog"]["name"] == hello["world"] == "rover"
     text = hitab("worlds", rover)
     assert text.returncode == 0, text.stderr
     assert "robot kind Rover" in text.stdout and "sonar" in text.stdout
