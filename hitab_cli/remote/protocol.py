@@ -303,19 +303,13 @@ def sensor_key(sensor: str, args=()) -> str:
 
 
 def kinds_data(catalog, kinds) -> dict[str, Any]:
-    """The `kinds` field of `hello`: per kind its sensors and actions, from a WorldCatalog."""
-    out: dict[str, Any] = {}
-    for kind in kinds:
-        info = catalog.kinds.get(kind)
-        if info is None:
-            continue
-        out[kind] = {
-            "sensors": {name: {"kind": s.kind, "unit": s.unit, "values": list(s.values),
-                               "params": list(s.params)} for name, s in info.sensors.items()},
-            "actions": {name: {"args": dict(a.args), "oneshot": bool(a.oneshot),
-                               "params": list(a.params)} for name, a in info.actions.items()},
-        }
-    return out
+    """The `kinds` field of `hello`: per kind its sensors and actions, from a WorldCatalog
+    (what a spec relies on: the catalog's signature, without placements)."""
+    from hitab_cli.worlds.describe import signature
+
+    sig = signature(catalog)["kinds"]
+    return {kind: {"sensors": sig[kind]["sensors"], "actions": sig[kind]["actions"]}
+            for kind in kinds if kind in sig}
 
 
 def spoken_version(hello: dict[str, Any]) -> int | None:
