@@ -4,6 +4,7 @@ tables for a person or JSON for a program, and `--check` of a world's implementa
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Optional
 
 import typer
@@ -95,12 +96,16 @@ def _print_catalog(cat) -> None:
 
 def load_catalog(where: str, token: Optional[str] = None):
     """The catalog `where` names: a world name, a served world's tcp:// address, or a file."""
-    from hitab_cli.worlds.catalog import catalog
+    from hitab_cli.worlds.catalog import catalog, world_modules
 
     if where.startswith("tcp://"):
         from hitab_cli.remote.client import describe
 
         return describe(where, token=token)
+    if where not in world_modules() and Path(where).is_file():
+        from hitab_cli.worlds.describe import read_catalog
+
+        return read_catalog(where)
     return catalog(where)
 
 

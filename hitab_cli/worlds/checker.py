@@ -11,7 +11,8 @@ from typing import Any
 
 from hitab_cli.errors import WorldError
 from hitab_cli.worlds.base import AgentSlot, World
-from hitab_cli.worlds.catalog import WorldCatalog, catalog, resolve_params, world_module
+from hitab_cli.worlds.catalog import (WorldCatalog, catalog, coerce_param, resolve_params,
+                                      world_module)
 
 #: Ticks each phase of the check runs (bounded: a check takes a few seconds at most).
 TICKS = 20
@@ -58,10 +59,7 @@ def _catalog_problems(cat: WorldCatalog) -> list[str]:
             if not a.doc:
                 out.append(f"{kname}.{aname}: no description (doc) - hitab worlds shows it")
     try:
-        resolve_params(cat)
         for name, p in cat.params.items():
-            from hitab_cli.worlds.catalog import coerce_param
-
             coerce_param(cat, name, p.default)
     except WorldError as exc:
         out.append(f"a parameter's default does not pass its own check: {exc}")

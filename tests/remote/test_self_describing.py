@@ -72,6 +72,9 @@ def test_the_driver_describes_its_own_robot_as_the_saved_file(rover, tmp_path):
     assert offline.returncode == 0 and "no problems" in offline.stdout
     file_view = hitab("worlds", str(SAVED))
     assert "robot kind Rover" in file_view.stdout
+    (tmp_path / "robot.catalog").write_text(saved.stdout)       # any file name is read
+    assert json.loads(hitab("worlds", str(tmp_path / "robot.catalog"), "--json").stdout) == \
+        json.loads(saved.stdout)
 
 
 def test_the_rover_is_trained_over_tcp_and_runs(rover, tmp_path):
