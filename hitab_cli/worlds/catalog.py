@@ -145,7 +145,7 @@ def unknown_world(world: str) -> str:
 
 def world_module(world: str):
     """The module of a world by name (built-in or plugin); raises WorldError if unknown."""
-    modules = world_modules()
+    modules = WORLD_MODULES if world in WORLD_MODULES else world_modules()  # no scan needed
     if world not in modules:
         if is_catalog_file(world):
             raise WorldError(f"world {world!r} is a catalog file: it describes a served robot "
@@ -162,7 +162,7 @@ def world_module(world: str):
 def catalog(world: str) -> WorldCatalog:
     """The catalog of a world by name, or of a catalog file (a path ending in .json);
     raises WorldError for an unknown world or a bad file."""
-    if is_catalog_file(world) and world not in world_modules():
+    if is_catalog_file(world) and world not in WORLD_MODULES and world not in world_modules():
         from hitab_cli.worlds.describe import read_catalog
 
         return read_catalog(world)

@@ -48,6 +48,8 @@ def test_the_plugin_is_listed_described_and_passes_the_world_check(site):
     assert set(data["kinds"]["Forager"]["sensors"]) >= {"carrying", "food.near", "nest.inside"}
     assert data["kinds"]["Forager"]["actions"]["grab"]["oneshot"] is True
     assert data["metrics"]["delivered"]["unit"] == ""
+    text = hitab(site, "worlds", "forage").stdout
+    assert "robot kind Forager" in text and "seek_food" in text and "delivered" in text
     checked = hitab(site, "worlds", "--check", "forage")
     assert checked.returncode == 0, checked.stdout
     assert "deterministic" in checked.stdout and "every check passed" in checked.stdout
