@@ -1,4 +1,4 @@
-"""The hitab world protocol, version 1: JSON Lines over TCP (see docs/protocol.md).
+"""The hitab world protocol, versions 1 and 2: JSON Lines over TCP (see docs/protocol.md).
 
 Encoding and decoding of messages, the line reader with its length limit, the checks every
 client message goes through on the world side, sensor keys, catalogs as plain data, and
@@ -15,7 +15,11 @@ from typing import Any, Iterator
 from hitab_cli.errors import WorldError
 
 PROTOCOL = "hitab-world"
-VERSION = 1
+#: The version this hitab speaks: 2 adds the world's whole catalog to the hello.
+VERSION = 2
+#: Every version a hitab world serves; its hello says "version": 1 (the oldest, so that
+#: version-1 clients keep working) and lists these in "versions".
+VERSIONS = (1, 2)
 MAX_LINE = 65536          # bytes per line, not counting its line feed
 MAX_ID = 64               # characters of a string request id
 
@@ -299,23 +303,35 @@ def sensor_key(sensor: str, args=()) -> str:
 
 
 def kinds_data(catalog, kinds) -> dict[str, Any]:
-    """The `kinds` field of `hello`: per kind its sensors and actions, from a WorldCatalog."""
-    out: dict[str, Any] = {}
-    for kind in kinds:
-        info = catalog.kinds.get(kind)
-        if info is None:
-            continue
-        out[kind] = {
-            "sensors": {name: {"kind": s.kind, "unit": s.unit, "values": list(s.values),
-                               "params": list(s.params)} for name, s in info.sensors.items()},
-            "actions": {name: {"args": dict(a.args), "oneshot": bool(a.oneshot),
-                               "params": list(a.params)} for name, a in info.actions.items()},
-        }
-    return out
+    """The `kinds` field of `hello`: per kind its sensors and actions, from a WorldCatalog
+    (what a spec relies on: the catalog's signature, without placements)."""
+    from hitab_cli.worlds.describe import signature
+
+    sig = signature(catalog)["kinds"]
+    return {kind: {"sensors": sig[kind]["sensors"], "actions": sig[kind]["actions"]}
+            for kind in kinds if kind in sig}
+
+
+def spoken_version(hello: dict[str, Any]) -> int | None:
+    """The highest version both this hitab and the world of `hello` speak (None: none)."""
+    offered = hello.get("versions")
+    if not isinstance(offered, list):
+        offered = [hello.get("version")]
+    common = [v for v in offered if v in VERSIONS and not isinstance(v, bool)]
+    return max(common) if common else None
 
 
 def catalog_from_hello(hello: dict[str, Any]):
-    """A WorldCatalog built from a `hello` (kinds, targets; parameters typed by their values)."""
+    """The world's catalog from a `hello`: the `catalog` a version-2 world describes itself
+    with, else one built from the version-1 fields (kinds, targets; parameters typed by their
+    values)."""
+    if isinstance(hello.get("catalog"), dict):
+        from hitab_cli.worlds.describe import catalog_from_data
+
+        try:
+            return catalog_from_data(hello["catalog"], "the hello's catalog")
+        except WorldError as exc:
+            raise WorldError(f"the world's hello carries a bad catalog: {exc}") from None
     from hitab_cli.worlds.catalog import (ActionInfo, KindInfo, ParamInfo, SensorInfo,
                                           WorldCatalog)
 

@@ -17,6 +17,7 @@ from hitab_cli.spec.index import FeatureInfo, Index, Kind, suggest
 from hitab_cli.spec.parser import parse_text, read_source
 from hitab_cli.spec.tasks import FLAGS, metric_info, top_members, watched_member
 from hitab_cli.spec.units import UNITS, dimension, to_si
+from hitab_cli.spec.uses import resolve_use
 
 CLASSIFIERS = {
     "tree": {"max_depth": int, "min_samples_leaf": int, "min_samples_split": int,
@@ -88,10 +89,9 @@ def _load_file(path: Path, files: list[m.SpecFile], diags: list[Diagnostic],
         return
     files.append(spec)
     for use in spec.uses:
-        target = (path.parent / use.path)
-        if not target.is_file():
-            diags.append(error("E112", f"used file {use.path!r} not found "
-                                       f"(looked in {str(path.parent) or '.'})", use.span))
+        target, why = resolve_use(use.path, path.parent)
+        if target is None:
+            diags.append(error("E112", why, use.span))
             continue
         _load_file(target, files, diags, sources, stack + [resolved], use)
 
@@ -100,7 +100,7 @@ def _build_index(path: str, files: list[m.SpecFile], diags: list[Diagnostic]) ->
     index = Index(path, files)
     main = files[0]
     if main.worlds:
-        index.world = main.worlds[0]
+        index.world = _world_by_file(main.worlds[0], Path(main.path).parent)
         for extra in main.worlds[1:]:
             diags.append(error("E101", "a spec selects one world; this is a second", extra.span))
     if main.teams:
@@ -141,7 +141,7 @@ def _build_index(path: str, files: list[m.SpecFile], diags: list[Diagnostic]) ->
                 diags.append(error("E100", f"no agent kind or controller {ext.name!r} to extend"
                                            f"{suggest(ext.name, index.kinds)}", ext.span))
                 continue
-            _add_members(kind, ext, diags)
+            _add_members(kind, _extension_fits(kind, ext, diags), diags)
     for ts in index.targets.values():
         seen: dict[str, m.Span] = {}
         for item in ts.items:
@@ -150,6 +150,44 @@ def _build_index(path: str, files: list[m.SpecFile], diags: list[Diagnostic]) ->
                                    item.span))
             seen[item.name] = item.span
     return index
+
+
+def _extension_fits(kind: Kind, ext: m.AgentDecl, diags: list[Diagnostic]) -> m.AgentDecl:
+    """`ext` without the members its kind cannot take (each reported): a controller takes
+    derived features and joint behaviors, a robot kind features and behaviors."""
+    from dataclasses import replace
+
+    what = "a controller" if kind.is_controller else "an agent kind"
+    features = []
+    for f in ext.features:
+        if kind.is_controller and isinstance(f, m.SensorFeature):
+            diags.append(error("E116", f"{kind.name} is a controller: it reads no sensors; "
+                                       f"give it derived features (all, any, count, mean, "
+                                       f"min, max, slot.Feature, behavior(slot))", f.span))
+        else:
+            features.append(f)
+    behaviors = []
+    for b in ext.behaviors:
+        if kind.is_controller != isinstance(b, m.JointDecl):
+            want = "joint behaviors (joint NAME { slot: Behavior })" if kind.is_controller \
+                else "behaviors (behavior NAME: continuous <- action)"
+            diags.append(error("E116", f"{kind.name} is {what}: extend it with {want}",
+                               b.span))
+        else:
+            behaviors.append(b)
+    return replace(ext, features=tuple(features), behaviors=tuple(behaviors))
+
+
+def _world_by_file(decl: m.WorldDecl, base: Path) -> m.WorldDecl:
+    """A world named by a catalog file, with its path made relative to the current folder's
+    view of the spec (so the runtime finds the same file); a world name as it is."""
+    from dataclasses import replace
+
+    from hitab_cli.worlds.catalog import is_catalog_file
+
+    if not is_catalog_file(decl.name) or Path(decl.name).is_absolute():
+        return decl
+    return replace(decl, name=str(base / decl.name))
 
 
 def _kind(decl, diags: list[Diagnostic]) -> Kind:
@@ -184,6 +222,11 @@ def _add_members(kind: Kind, decl, diags: list[Diagnostic]) -> None:
 
 
 # ====================================================================== helpers
+
+
+def see_worlds(world: str) -> str:
+    """The pointer an E110 ("not offered") message ends with."""
+    return f"; see: hitab worlds {world}"
 
 
 def _world_catalog(index: Index):
@@ -295,15 +338,12 @@ def check_world(index: Index) -> list[Diagnostic]:
     out: list[Diagnostic] = []
     if index.world is None:
         return out
-    from hitab_cli.worlds.catalog import WORLD_MODULES, coerce_param
+    from hitab_cli.worlds.catalog import catalog, coerce_param
 
-    if index.world.name not in WORLD_MODULES:
-        out.append(error("E110", f"unknown world {index.world.name!r}"
-                                 f"{suggest(index.world.name, WORLD_MODULES)}; known: "
-                                 f"{', '.join(sorted(WORLD_MODULES))}", index.world.span))
-        return out
-    cat = _world_catalog(index)
-    if cat is None:
+    try:
+        cat = catalog(index.world.name)
+    except WorldError as exc:
+        out.append(error("E110", str(exc), index.world.span))
         return out
     seen: set[str] = set()
     for s in index.world.settings:
@@ -313,7 +353,7 @@ def check_world(index: Index) -> list[Diagnostic]:
         info = cat.params.get(s.key)
         if info is None:
             out.append(error("E110", f"world {cat.name!r} has no parameter {s.key!r}"
-                                     f"{suggest(s.key, cat.params)}", s.span))
+                                     f"{suggest(s.key, cat.params)}{see_worlds(index.world.name)}", s.span))
             continue
         try:
             coerce_param(cat, s.key, setting_value(s, info.unit))
@@ -391,21 +431,22 @@ def check_kinds(index: Index) -> list[Diagnostic]:
         if cat and not kind.is_controller and wk is None and robots:
             out.append(error("E110", f"world {cat.name!r} does not simulate a robot kind "
                                      f"{kind.name!r}{suggest(kind.name, cat.kinds)}; "
-                                     f"it has {', '.join(sorted(cat.kinds))}", robots[0].span))
+                                     f"it has {', '.join(sorted(cat.kinds))}{see_worlds(index.world.name)}",
+                             robots[0].span))
         for f in kind.features.values():
             if isinstance(f, m.SensorFeature):
                 out.extend(_check_params(index, f.params, f"feature {f.name}"))
                 if f.sensor is None:
                     continue
                 if wk is not None:
-                    out.extend(_check_sensor(f, wk, cat.name))
+                    out.extend(_check_sensor(f, wk, index.world.name))
             else:
                 out.extend(_check_derived(index, kind, f))
         for b in kind.behaviors.values():
             if isinstance(b, m.BehaviorDecl):
                 out.extend(_check_params(index, b.params, f"behavior {b.name}"))
                 if wk is not None and b.action is not None:
-                    out.extend(_check_action(b, wk, cat.name))
+                    out.extend(_check_action(b, wk, index.world.name))
             else:
                 out.extend(_check_joint(index, kind, b))
     return out
@@ -431,7 +472,7 @@ def _check_sensor(f: m.SensorFeature, wk, world: str) -> list[Diagnostic]:
     if info is None:
         return [error("E110", f"world {world!r} has no sensor {s.name!r} for this kind"
                               f"{suggest(s.name, wk.sensors)}; sensors: "
-                              f"{', '.join(sorted(wk.sensors))}", s.span)]
+                              f"{', '.join(sorted(wk.sensors))}{see_worlds(world)}", s.span)]
     if len(s.args) != len(info.params):
         out.append(error("E111", f"sensor {s.name!r} takes {len(info.params)} argument(s), "
                                  f"given {len(s.args)}", s.span))
@@ -462,7 +503,7 @@ def _check_action(b: m.BehaviorDecl, wk, world: str) -> list[Diagnostic]:
     if info is None:
         return [error("E110", f"world {world!r} has no action {a.name!r} for this kind"
                               f"{suggest(a.name, wk.actions)}; actions: "
-                              f"{', '.join(sorted(wk.actions))}", a.span)]
+                              f"{', '.join(sorted(wk.actions))}{see_worlds(world)}", a.span)]
     pnames = {p.name for p in b.params}
     names = list(info.args)
     for i, arg in enumerate(a.args):
@@ -955,7 +996,8 @@ def check_team(index: Index) -> list[Diagnostic]:
                 if places and mem.at not in places:
                     out.append(error("E110", f"world {cat.name!r} has no placement {mem.at!r} "
                                              f"for {mem.kind}{suggest(mem.at, places)}; "
-                                             f"placements: {', '.join(places)}", mem.span))
+                                             f"placements: {', '.join(places)}"
+                                             f"{see_worlds(index.world.name)}", mem.span))
                 elif mem.at in placements_used:
                     out.append(error("E116", f"placement {mem.at!r} is already taken by "
                                              f"{placements_used[mem.at]}", mem.span))

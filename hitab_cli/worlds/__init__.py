@@ -2,18 +2,16 @@
 
 from __future__ import annotations
 
-import importlib
 from typing import Any
 
 from hitab_cli.worlds.base import AgentSlot, World
-from hitab_cli.worlds.catalog import WORLD_MODULES, catalog, resolve_params
+from hitab_cli.worlds.catalog import catalog, resolve_params, world_module
 
 
 def make_world(name: str, agents: list[AgentSlot], *layers: dict[str, Any]) -> World:
     """Build world `name` for `agents`, parameters = defaults overlaid by `layers` (checked)."""
-    cat = catalog(name)
-    params = resolve_params(cat, *layers)
-    module = importlib.import_module(WORLD_MODULES[name])
+    module = world_module(name)  # first: a catalog file's world is refused as such
+    params = resolve_params(catalog(name), *layers)
     return module.make(params, agents)
 
 
