@@ -1,8 +1,9 @@
 """Demonstration samples of one automaton.
 
 A demonstrated switch from state S to S' != S at feature vector f records the sample
-<S, f, S'>; if S' is a continuous behavior it also records the *default sample* <S', f, S'>
-("while the world looks like f, keep doing S'"). Samples are never destroyed by unlearning or
+<S, f, S'>; if S' is a continuous behavior it also records the *default sample* <S', f', S'>
+("while the world looks like f', keep doing S'"), where f' is the vector S' sees on entry (the
+same world as f, but the entered state's child fresh: its done/failed flags false). Samples are never destroyed by unlearning or
 deletion: they are marked ``deleted`` with a reason and can be restored. Only :meth:`undo`
 removes samples, and only those of the last action.
 """
@@ -63,6 +64,11 @@ def _norm_features(features: Any) -> tuple[str | float, ...]:
     if not isinstance(features, (tuple, list)):
         raise LearnError(f"features must be a tuple of values, not {type(features).__name__}")
     return tuple(_norm_value(v) for v in features)
+
+
+def _entry(feats: tuple[str | float, ...], entry: Sequence[Any] | None) -> tuple[str | float, ...]:
+    """A default sample's vector: `entry` (normalized) if given, else the switch's own."""
+    return feats if entry is None else _norm_features(entry)
 
 
 def _check_state(name: Any, what: str) -> str:
@@ -202,12 +208,14 @@ class SampleSet:
     # -- changing ----------------------------------------------------------------------
 
     def record_switch(
-        self, state: str, features: Sequence[Any], next_state: str, continuous: bool
+        self, state: str, features: Sequence[Any], next_state: str, continuous: bool,
+        entry: Sequence[Any] | None = None,
     ) -> list[Sample]:
         """Record a demonstrated switch from `state` to `next_state` at `features`.
 
         Records <state, f, next_state> and, if `continuous` (`next_state`'s behavior is
-        continuous), the default sample <next_state, f, next_state>. A switch to the same
+        continuous), the default sample <next_state, f', next_state> with f' = `entry` (the
+        vector on entry to `next_state`; `features` if not given). A switch to the same
         state records nothing and is not an undoable action.
 
         Returns:
@@ -218,10 +226,10 @@ class SampleSet:
         feats = _norm_features(features)
         if state == next_state:
             return []
-        new = [(state, next_state, "user")]
+        new = [(state, next_state, "user", feats)]
         if continuous:
-            new.append((next_state, next_state, "default"))
-        return self._commit(feats, new, (), None)
+            new.append((next_state, next_state, "default", _entry(feats, entry)))
+        return self._commit(new, (), None)
 
     def add_corrective(
         self,
@@ -232,20 +240,22 @@ class SampleSet:
         continuous: bool = False,
         delete: Iterable[int] = (),
         reason: str | None = None,
+        entry: Sequence[Any] | None = None,
     ) -> list[Sample]:
         """Add a corrective sample <state, f, next_state> and delete samples, as one action.
 
-        Unlike a switch, a corrective sample may have ``next_state == state`` ("you should have
-        stayed"). With `continuous` and a different `next_state`, the default sample is added
-        too. `delete` lists samples to mark deleted with `reason`; :meth:`undo` reverts all.
+        Unlike a switch, a corrective sample may have ``next_state == state`` ("stay here").
+        With `continuous` and a different `next_state`, the default sample (at `entry`, as in
+        :meth:`record_switch`) is added too. `delete` lists samples to mark deleted with
+        `reason`; :meth:`undo` reverts all.
         """
         _check_state(state, "state")
         _check_state(next_state, "next_state")
         feats = _norm_features(features)
-        new = [(state, next_state, "corrective")]
+        new = [(state, next_state, "corrective", feats)]
         if continuous and next_state != state:
-            new.append((next_state, next_state, "default"))
-        return self._commit(feats, new, tuple(delete), reason)
+            new.append((next_state, next_state, "default", _entry(feats, entry)))
+        return self._commit(new, tuple(delete), reason)
 
     def delete(self, ids: Iterable[int], reason: str) -> list[Sample]:
         """Mark samples deleted (kept, restorable) as one undoable action; returns them."""
@@ -293,16 +303,15 @@ class SampleSet:
 
     def _commit(
         self,
-        feats: tuple[str | float, ...],
-        new: list[tuple[str, str, str]],
+        new: list[tuple[str, str, str, tuple[str | float, ...]]],
         delete: tuple[int, ...],
         reason: str | None,
     ) -> list[Sample]:
         for i in delete:
             self.get(i)
-        self._check_arity([Sample(-1, "", feats, "")])
+        self._check_arity([Sample(-1, "", n[3], "") for n in new])
         added = []
-        for state, nxt, kind in new:
+        for state, nxt, kind, feats in new:
             s = Sample(self._next_id, state, feats, nxt, kind)
             self._next_id += 1
             self._samples[s.id] = s

@@ -128,6 +128,7 @@ def unlearn(
     *,
     continuous: bool = False,
     noise_radius: float = NOISE_RADIUS,
+    entry: Sequence[Any] | None = None,
 ) -> UnlearnReport:
     """Apply the corrective sample <state, values, correct> with unlearning (see module doc).
 
@@ -139,6 +140,7 @@ def unlearn(
         transitions: the current transition functions (those that made the error).
         continuous: whether `correct`'s behavior is continuous (adds the default sample).
         noise_radius: normalized distance up to which a responsible sample counts as noise.
+        entry: the vector on entry to `correct`, for its default sample (else `values`).
     """
     values = check_values(features, values)
     tf = transitions.get(state)
@@ -153,7 +155,8 @@ def unlearn(
     next_id = samples.next_id
     reason = f"unlearned: contradicted by corrective sample {next_id} ({state} -> {correct})"
     added = samples.add_corrective(
-        state, values, correct, continuous=continuous, delete=[c.sample.id for c in noisy], reason=reason
+        state, values, correct, continuous=continuous, delete=[c.sample.id for c in noisy], reason=reason,
+        entry=entry,
     )
     if chosen == correct:
         decision = "consistent"

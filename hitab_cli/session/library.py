@@ -3,10 +3,23 @@ building, unlearning, saving) and applying saved automata to a compiled program.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Sequence
 
 from hitab_cli.errors import LearnError
 from hitab_cli.hfa.runtime import AutomatonDef, Program
+
+
+@dataclass(frozen=True, slots=True)
+class Correction:
+    """The last correction: <state, values, target>, the default sample's entry vector, and
+    the transition functions that made the error (what unlearning examines)."""
+
+    state: str
+    values: tuple
+    target: str
+    entry: tuple | None
+    transitions: dict[str, Any]
 
 
 class Demonstration:
@@ -23,7 +36,7 @@ class Demonstration:
         self.samples = samples if samples is not None else SampleSet()
         self.random_state = random_state
         self.transitions: dict[str, Any] = {}
-        self.last_correction: tuple[str, tuple, str] | None = None
+        self.last_correction: Correction | None = None
         self._features = adef.feature_specs()
 
     @property
@@ -34,16 +47,29 @@ class Demonstration:
         if state not in self.adef.states:
             raise LearnError(f"{self.adef.name} has no state {state!r}")
 
-    def switch(self, state: str, features: Sequence, target: str, corrective: bool = False):
-        """Record the demonstrated switch `state` -> `target` at `features` (S' != S)."""
+    def switch(self, state: str, features: Sequence, target: str, corrective: bool = False,
+               entry: Sequence | None = None):
+        """Record the demonstrated switch `state` -> `target` at `features` (S' != S); the
+        default sample, if any, at `entry` (the vector on entry to `target`).
+
+        A corrective switch (made while testing) keeps the transition functions that made
+        the error for `unlearn`, then rebuilds them with the new samples.
+        """
         self.check_state(state)
         self.check_state(target)
         continuous = self.adef.states[target].continuous
         if corrective:
-            new = self.samples.add_corrective(state, tuple(features), target, continuous=continuous)
-            self.last_correction = (state, tuple(features), target)
+            new = self.samples.add_corrective(state, tuple(features), target,
+                                              continuous=continuous, entry=entry)
+            self.last_correction = Correction(state, tuple(features), target,
+                                              None if entry is None else tuple(entry),
+                                              dict(self.transitions))
+            self.build()
         else:
-            new = self.samples.record_switch(state, tuple(features), target, continuous)
+            new = self.samples.record_switch(state, tuple(features), target, continuous,
+                                             entry=entry)
+            if new:
+                self.last_correction = None  # unlearning undoes the last action: a correction
         return new
 
     def undo(self):
@@ -68,10 +94,11 @@ class Demonstration:
         if self.last_correction is None:
             raise LearnError("nothing to unlearn: correct the automaton in testing mode first "
                              "(switch it to the right state), then say unlearn")
-        state, values, correct = self.last_correction
+        c = self.last_correction
         self.samples.undo()  # the correction is re-added by unlearning, with its deletions
-        report = unlearn(self.samples, self._features, self.transitions, state, values, correct,
-                         continuous=self.adef.states[correct].continuous)
+        report = unlearn(self.samples, self._features, c.transitions, c.state, c.values,
+                         c.target, continuous=self.adef.states[c.target].continuous,
+                         entry=c.entry)
         self.last_correction = None
         return report
 

@@ -97,8 +97,10 @@ def rebuild(log: LogContents, program: Program, library=None, verify: bool = Fal
                                             random_state=int(log.header.get("random_state", 0)))
             elif kind == "switch":
                 d = demo(name)
+                entry = ev.get("entry")
                 new = d.switch(ev["from"], tuple(ev["features"]), ev["to"],
-                               corrective=bool(ev.get("corrective")))
+                               corrective=bool(ev.get("corrective")),
+                               entry=None if entry is None else tuple(entry))
                 if verify and [s.id for s in new] != list(ev.get("samples", [])):
                     raise LogError(f"{log.path}: record {n}: replay made samples "
                                    f"{[s.id for s in new]}, the log recorded "

@@ -25,8 +25,8 @@ COMMANDS = {
     "until": "until EVENT [max SECONDS]  advance until done, failed, change, a state, or a "
              "condition (BumpPressed == true)",
     "undo": "undo                        remove the samples of the last switch",
-    "unlearn": "unlearn                     use the last correction to delete the samples "
-               "that caused the error",
+    "unlearn": "unlearn                     use the last correction to find and delete the "
+               "earlier samples that caused the error",
     "reset": "reset [SEED]                start a new episode (same seed unless given)",
     "status": "status                      mode, state, features and samples per state",
     "features": "features                    the current feature vector",
@@ -57,6 +57,11 @@ class _Command:
     name: str
     apply: Callable[[], Reply]
     advances: bool = False
+
+
+def _values(features) -> str:
+    """A feature vector as the trainer reads it: [true, 0.076]."""
+    return "[" + ", ".join(v if isinstance(v, str) else f"{v:.4g}" for v in features) + "]"
 
 
 class Teleop:
@@ -349,15 +354,19 @@ class Teleop:
         before = t.state
         corrective = t.mode == "test"
         new = t.switch(state)
-        what = "correction" if corrective else "switch"
-        kinds = ", ".join(f"<{s.state} -> {s.next_state}>" + (" default" if s.kind == "default"
-                                                             else "") for s in new)
+        shown = "; ".join(f"{s.kind} <{s.state}, {_values(s.features)}, {s.next_state}>"
+                          for s in new)
         msg = f"{before} -> {state}"
-        if new:
-            msg += f"  ({what}: {kinds})"
-        elif state == before:
+        if corrective:
+            msg += (f"  (correction: recorded {shown}; transitions rebuilt; still testing, "
+                    f"'train' to demonstrate by hand)")
+        elif new:
+            msg += f"  (switch: recorded {shown})"
+        else:
             msg += "  (already there: no sample)"
-        return Reply(msg, {"from": before, "to": state, "samples": [s.id for s in new]})
+        return Reply(msg, {"from": before, "to": state, "corrective": corrective,
+                           "testing": t.mode == "test", "samples": [s.id for s in new],
+                           "recorded": [s.to_data() for s in new]})
 
     def _mode(self, mode: str) -> Reply:
         self.trainer.set_mode(mode)

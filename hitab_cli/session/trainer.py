@@ -2,8 +2,8 @@
 
 Training mode: the automaton moves only when the demonstrator switches it; each switch records
 samples. Testing mode: the transition functions are built and the automaton runs on its own; a
-switch made while testing is a correction (it records a corrective sample and returns to
-training mode), which `unlearn` can use. Every change goes to the log as it happens.
+switch made while testing is a correction: it records <current state, current features, chosen
+state>, the transitions are rebuilt and testing goes on; `unlearn` can use it. Every change goes to the log as it happens.
 """
 
 from __future__ import annotations
@@ -54,7 +54,6 @@ class Trainer:
             # a revision starts from earlier samples: the log keeps them, so it replays alone
             self._log("samples", automaton=automaton, samples=samples.to_data())
         self.mode = "train"
-        self._auto: tuple | None = None  # (from, to, features) of the last automatic move
         self.dummies: dict[str, tuple[str, dict[str, str]]] = {}
         self.hfa: HFAInstance
         self.start()
@@ -152,30 +151,30 @@ class Trainer:
     def switch(self, target: str):
         """Switch the trained automaton to `target`, recording the sample(s).
 
-        While testing, a switch is a correction. It is charged to the state whose transition
-        function decided last: if the automaton just moved on its own from A to the state it is
-        in, the corrective sample is <A, f, target> (going back to A means "you should have
-        stayed"); otherwise <current, f, target>.
+        Records <current state, current features, target> and, for a continuous target, the
+        default sample at the features the target sees on entry (its child fresh). While
+        testing, the switch is a correction: the transition functions are rebuilt at once
+        and testing goes on.
         """
         self.demo.check_state(target)
         values = self.features()
         current = self.hfa.state
         corrective = self.mode == "test"
-        source = current
-        if corrective:
-            if self._auto is not None and self._auto[1] == current:
-                # charge the transition function that decided, at what it decided on
-                source, values = self._auto[0], self._auto[2]
-            self.set_mode("train")
-        new = []
-        if target != source or corrective:
-            new = self.demo.switch(source, values, target, corrective=corrective)
         if target != current:
             self.hfa.enter(target)
         if target not in ("Done", "Failed"):
             self.hfa.done = self.hfa.failed = False  # the demonstrator took over
-        self._log("switch", automaton=self.adef.name, **{"from": source}, to=target,
-                  features=list(values), corrective=corrective, samples=[s.id for s in new])
+        entry = None
+        if target != current and self.adef.states[target].continuous:
+            entry = self.features()  # what the entered state sees: its child fresh
+        new = []
+        if target != current or corrective:
+            new = self.demo.switch(current, values, target, corrective=corrective,
+                                   entry=entry)
+        extra = {"entry": list(entry)} if entry is not None and entry != values else {}
+        self._log("switch", automaton=self.adef.name, **{"from": current}, to=target,
+                  features=list(values), **extra, corrective=corrective,
+                  samples=[s.id for s in new])
         return new
 
     def set_mode(self, mode: str) -> None:
@@ -187,7 +186,6 @@ class Trainer:
             self.demo.build()
         self.mode = mode
         self.hfa.forced = mode == "train"
-        self._auto = None
         self._log("mode", automaton=self.adef.name, mode=mode)
 
     def undo(self):
@@ -227,10 +225,7 @@ class Trainer:
 
     def tick(self, n: int = 1) -> None:
         for _ in range(n):
-            before = self.hfa.state
             self.team.tick()
-            if self.mode == "test" and self.hfa.state != before:
-                self._auto = (before, self.hfa.state, self.hfa.last_features)
             self.env.tick()
             if self.on_tick is not None:
                 self.on_tick(self)

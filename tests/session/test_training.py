@@ -129,29 +129,127 @@ def test_correction_and_unlearning_remove_a_noisy_sample(tmp_path):
                       (0.55, "Turn")]:
         env.set("r", "dist", d)
         trainer.switch(target)
-    env.set("r", "dist", 3.2)
+    # a slip: at 0.52 m (an obstacle close) the trainer switched back to Walk, which also
+    # recorded the default sample <Walk, 0.52, Walk>: walk on at 0.52 m (noise)
+    env.set("r", "dist", 0.52)
     trainer.switch("Walk")
-    # a mistaken demonstration: at 3.0 m the trainer switched to Turn (noise)
-    env.set("r", "dist", 3.0)
-    trainer.switch("Turn")
-    noisy = trainer.demo.samples.active()[-2]
-    assert (noisy.state, noisy.features, noisy.next_state) == ("Walk", (3.0,), "Turn")
+    noisy = trainer.demo.samples.active()[-1]
+    assert (noisy.state, noisy.features, noisy.next_state, noisy.kind) == (
+        "Walk", (0.52,), "Walk", "default")
     env.set("r", "dist", 3.4)
+    trainer.switch("Turn")
     trainer.switch("Walk")
     trainer.set_mode("test")
-    env.set("r", "dist", 3.05)
+    env.set("r", "dist", 0.53)
     trainer.tick()
-    assert trainer.hfa.state == "Turn"  # the learned error
-    trainer.switch("Walk")  # correction: recorded as corrective, back to training mode
-    assert trainer.mode == "train"
+    assert trainer.hfa.state == "Walk"  # the learned error: it walks on into the obstacle
+    new = trainer.switch("Turn")  # correction: recorded at once, and testing goes on
+    assert trainer.mode == "test"
+    assert [(s.state, s.features, s.next_state, s.kind) for s in new] == [
+        ("Walk", (0.53,), "Turn", "corrective"), ("Turn", (0.53,), "Turn", "default")]
     report = trainer.unlearn()
+    assert report.decision == "noise"
     assert noisy.id in [c.sample.id for c in report.culprits if c.noise]
     assert trainer.demo.samples.get(noisy.id).deleted
-    trainer.set_mode("test")
-    env.set("r", "dist", 3.05)
+    assert trainer.mode == "test"
     trainer.hfa.enter("Walk")
     trainer.tick()
+    assert trainer.hfa.state == "Turn"
+
+
+def test_a_correction_records_the_current_state_and_features_and_goes_on_testing(tmp_path):
+    """Issue 17: the automaton entered Walk on its own and stayed; the trainer switched it to
+    Turn later. The sample is <Walk, features now, Turn>, not <Start, features then, Turn>."""
+    trainer, env, index = make(tmp_path, "Avoid")
+    trainer.switch("Walk")
+    env.set("r", "dist", 0.5)
+    trainer.switch("Turn")
+    env.set("r", "dist", 4.0)
+    trainer.switch("Start")
+    trainer.set_mode("test")
+    trainer.tick()  # Start -> Walk on its own (at 4.0 m)
     assert trainer.hfa.state == "Walk"
+    env.set("r", "dist", 3.5)
+    trainer.tick(2)  # stays in Walk
+    assert trainer.hfa.state == "Walk"
+    env.set("r", "dist", 3.2)
+    new = trainer.switch("Turn")
+    assert [(s.state, s.features, s.next_state) for s in new] == [
+        ("Walk", (3.2,), "Turn"), ("Turn", (3.2,), "Turn")]
+    assert trainer.mode == "test" and not trainer.hfa.forced
+    # the transitions were rebuilt with the correction: Walk now turns at 3.1 m
+    assert trainer.demo.transitions["Walk"].decide((3.1,)) == "Turn"
+    trainer.hfa.enter("Walk")
+    trainer.tick()
+    assert trainer.hfa.state == "Turn"
+    trainer.log.close()
+    # the log replays to the same samples
+    digest, text = spec_identity(index)
+    result = rebuild(read_log(tmp_path / "Avoid.jsonl"), Program(index), None, verify=True,
+                     spec_hash=digest, spec_text=text)
+    assert ([s.to_data() for s in result.demos["Avoid"].samples.active()]
+            == [s.to_data() for s in trainer.demo.samples.active()])
+
+
+SEQUENCE = SPEC.replace("team { robot r: Bot }", """
+automaton A for Bot {
+  features Bump
+  states Walk, Done
+  from Start -> Walk
+  from Walk { when Bump == true -> Done }
+}
+automaton B for Bot {
+  features Dist
+  states Turn, Done
+  from Start -> Turn
+  from Turn { when Dist < 1 m -> Done }
+}
+automaton Seq for Bot {
+  features done
+  states A, B, Kick, Done
+}
+team { robot r: Bot }
+""")
+
+
+def test_a_sequence_of_two_sub_automata_needs_no_workaround_state(tmp_path):
+    """Issue 17: the default sample of the switch A -> B describes B on entry (its child
+    fresh, done false), so it does not contradict <B, done, Kick> when B's own child ends."""
+    spec = tmp_path / "seq.hitab"
+    spec.write_text(SEQUENCE, encoding="utf-8")
+    index = load_checked(spec)
+    env = FakeEnv()
+    env.set("r", "bump", "false")
+    env.set("r", "dist", 5.0)
+    trainer = Trainer(Program(index), "Seq", "r", env)
+    trainer.switch("A")
+    trainer.tick(2)
+    env.set("r", "bump", "true")
+    trainer.tick(2)  # A's child walks, sees the bump, says Done
+    assert trainer.features() == ("true",)
+    new = trainer.switch("B")
+    assert [(s.state, s.features, s.next_state, s.kind) for s in new] == [
+        ("A", ("true",), "B", "user"), ("B", ("false",), "B", "default")]
+    env.set("r", "dist", 0.5)
+    trainer.tick(3)
+    assert trainer.features() == ("true",)
+    trainer.switch("Kick")
+    trainer.switch("Done")
+    trainer.set_mode("test")
+    env.set("r", "bump", "false")
+    env.set("r", "dist", 5.0)
+    trainer.start()
+    seen = []
+    for step in range(12):
+        if step == 3:
+            env.set("r", "bump", "true")
+        if step == 6:
+            env.set("r", "dist", 0.5)
+        trainer.tick()
+        seen.append(trainer.hfa.state)
+    assert seen[:2] == ["A", "A"]
+    assert "B" in seen and "Kick" in seen and seen.index("B") < seen.index("Kick")
+    assert trainer.hfa.done
 
 
 def test_the_log_replays_to_a_byte_identical_library(tmp_path):
