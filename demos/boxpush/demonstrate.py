@@ -312,8 +312,10 @@ class Demonstrator:
             want = judge(prev, f, t.state)
             if want is not None and want != t.state:
                 clean = False
-                t.go(want)
-                t.test()
+                if prev == t.state:
+                    t.go(want)      # a wrong stay: corrected where it is
+                else:
+                    t.correct_move(prev, want)
             prev = t.state
             if tick % 10 == 9 and box_travel(t.truth()) >= PUSH_DONE:
                 break
@@ -383,7 +385,8 @@ class Demonstrator:
             t.until("Stop", 10)
             if pioneer_distance(t.truth()) > BETA + 0.09:     # stopped far too early
                 clean = False
-                t.go("Forward")
+                t.correct_move("Forward", "Forward")    # not yet: keep going here
+                t.train()                               # and show where to stop
                 t.until(f"DistanceToBox <= {BETA:g}", 5)
                 t.go("Stop")
                 t.test()
@@ -398,8 +401,7 @@ class Demonstrator:
                         "Stop" if t.state == "Forward" and d < BETA - 0.1 else None)
                 if want:
                     clean = False
-                    t.go(want)
-                    t.test()
+                    t.go(want)                          # a wrong stay: corrected there
             return clean
 
         self._test_until_clean(t, episode, clean_runs=1, attempts=4)
@@ -421,10 +423,8 @@ class Demonstrator:
             reached = t.until("done", 10)
             while reached and t.features()["DistanceToBox"] > BETA + 0.1:
                 clean = False
-                t.go("GotoBox")                         # Done far from the box: not yet
-                t.test()
-                # the done flag stays raised after this correction: wait for Start instead
-                reached = t.until("Start", 10)
+                t.correct_move("GotoBox", "GotoBox")    # Done far from the box: not yet
+                reached = t.until("done", 10)
             if not reached:
                 raise DemoError("PioneerInit: the Pioneer never said Done")
             return clean

@@ -241,10 +241,10 @@ class Session(Teleop):
             want = policy(before, f)
             if want == before:
                 return None
-            if self.moved:
-                self.test()         # (so that the correction is charged to this state)
-        self.go(want)
-        self.test()
+        if got != before:
+            self.correct_move(before, want)
+        else:
+            self.go(want)       # a wrong stay: corrected where it is, at the features now
         return False, want == "Done"
 
     def watch(self, policy: Policy, seconds: float, ok: Judge | None = None,
@@ -255,11 +255,11 @@ class Session(Teleop):
         which differences are fine). Ends when it finishes (Done/Failed), when `stop`
         holds, or after `seconds`. True if nothing needed correcting.
 
-        Choices are judged on the features the automaton decided on. A wrong move is
-        corrected at once (hitab charges the correction to the state that moved, at those
-        features). A wrong stay is corrected at the features of the moment of the
-        correction, one tick later, which the corrective sample gets: if a fresh camera
-        frame has meanwhile made staying right, there is nothing to correct."""
+        Choices are judged on the features the automaton decided on. A correction records
+        the state the automaton is in and the features of the moment of the correction. A
+        wrong stay is corrected where it is, one tick later: if a fresh camera frame has
+        meanwhile made staying right, there is nothing to correct. A wrong move is put back
+        first (`correct_move`), then corrected in the state that moved."""
         self.test()         # (also forgets the moves of an earlier episode)
         clean = True
         flags = any(k in ("done", "failed") for k in self.banner["features"])
@@ -304,10 +304,10 @@ class Session(Teleop):
                 if self.corrections > 40:
                     raise DemoError(f"{self.automaton}: too many corrections ({before} -> "
                                     f"{got}, wanted {want}, features {f})")
-                if got == before and self.moved:
-                    self.test()      # (so that the correction is charged to this state)
-                self.go(want)
-                self.test()
+                if got == before:
+                    self.go(want)    # a wrong stay: corrected where it is, at the features now
+                else:
+                    self.correct_move(before, want)
                 finished = want in ("Done", "Failed")
                 after = self.features()
             f = after

@@ -80,7 +80,21 @@ class TrainClient:
         """Switch to `state`: a sample in training mode, a correction in testing mode."""
         if self.mode == "test":
             self.corrections += 1
-        return self.send(state)
+        moved = self.moved
+        reply = self.send(state)
+        self.moved = moved  # the trainer moved it, not the automaton
+        return reply
+
+    def correct_move(self, back: str, want: str) -> dict:
+        """Correct a wrong move out of `back`, as a person would: put the automaton back in
+        `back` without a sample (train, switch back, undo), then correct it there: testing
+        records <back, features now, want> and goes on."""
+        if self.state != back:
+            self.train()
+            self.go(back)
+            self.undo()
+            self.test()
+        return self.go(want)
 
     def until(self, event: str, max_seconds: float) -> bool:
         return bool(self.send(f"until {event} max {max_seconds:g}")["data"]["reached"])

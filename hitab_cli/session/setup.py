@@ -10,7 +10,7 @@ from hitab_cli.errors import LogError, SessionError
 from hitab_cli.session.episodes import Setup, make_team_world, prepare
 from hitab_cli.session.log import LOG_FORMAT, LogContents, LogWriter, spec_identity
 from hitab_cli.session.teleop import Teleop
-from hitab_cli.session.trainer import Trainer
+from hitab_cli.session.trainer import Trainer, check_bindings
 from hitab_cli.spec.index import Index, suggest
 
 
@@ -116,6 +116,7 @@ def open_session(index: Index, spec_path: str, automaton: str | None, agent: str
     setup = prepare(index, sets, library)
     name = choose_automaton(index, library, automaton)
     member = choose_agent(index, name, agent)
+    check_bindings(setup.program, name, bindings)  # before a world or log is made
     if world_url is not None:
         from hitab_cli.remote.commands import connect, robots_under
 

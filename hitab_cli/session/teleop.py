@@ -92,6 +92,10 @@ class Teleop:
         head, args = words[0], words[1:]
         t = self.trainer
         if head not in COMMANDS:
+            states = t.adef.states
+            if head not in states and all(st.behavior != head for st in states.values()):
+                hint = suggest(head, list(COMMANDS) + self.state_names())
+                raise SessionError(f"unknown command or state {head!r}{hint}; type help")
             state = self._match_state(head, args)
             if state is not None:
                 return _Command("go", lambda: self._go(state))
@@ -260,14 +264,24 @@ class Teleop:
                                "condition such as 'BumpPressed == true'")
         text = " ".join(args)
         parts = [p.strip() for p in text.split(" or ")]
+        notes: list[str] = []
         if any(self._event(p) for p in parts):
             # events (done, failed, change, a state) may be or-ed with conditions
-            tests = [self._event(p) or self._condition(p) for p in parts]
+            tests = [self._event(p) or self._condition(p, notes) for p in parts]
             test = (lambda: any(f() for f in tests))
         else:
-            test = self._condition(text)
+            test = self._condition(text, notes)
         n = max(1, round(limit / t.env.control_dt))
-        return _Command("until", lambda: self._advance(n, test, text), True)
+
+        def apply() -> Reply:
+            reply = self._advance(n, test, text)
+            if notes:
+                reply.message = "\n".join(f"warning: {w}" for w in notes) + "\n" + \
+                    reply.message
+                reply.data["warnings"] = list(notes)
+            return reply
+
+        return _Command("until", apply, True)
 
     def _event(self, word: str):
         """A test for an event word (done, failed, change, a state name), or None."""
@@ -281,9 +295,12 @@ class Teleop:
             return lambda: t.hfa.state == word
         return None
 
-    def _condition(self, text: str):
+    def _condition(self, text: str, notes: list[str]):
+        """A test for a condition, checked like a spec's rules (types, values, units);
+        its warnings go to `notes`."""
         from hitab_cli.hfa.conditions import compile_condition
         from hitab_cli.spec import model as m
+        from hitab_cli.spec.check import check_condition
         from hitab_cli.spec.parser import parse_condition
 
         t = self.trainer
@@ -294,6 +311,11 @@ class Teleop:
             raise SessionError(f"not an event or condition: {text!r} ({d.message})") from None
         index = t.program.index
         kind = t.agent.kind
+        diags = check_condition(index, kind, cond)
+        errors = [d.message for d in diags if d.is_error]
+        if errors:
+            raise SessionError(f"cannot wait for {text!r}: {'; '.join(errors)}")
+        notes.extend(d.message for d in diags if not d.is_error)
         names = index.feature_names(kind)
         refs: list[m.Ref] = []
 

@@ -16,6 +16,29 @@ from hitab_cli.session.library import Demonstration, check_entry_fits
 from hitab_cli.session.log import LogWriter, spec_identity
 
 
+def check_bindings(program: Program, automaton: str, bindings: dict[str, str] | None) -> None:
+    """Refuse `--bind` values that are missing, name no parameter of `automaton`, or are
+    not in the parameter's target set (with a did-you-mean)."""
+    from hitab_cli.spec.index import suggest
+
+    adef = program.automaton(automaton)
+    bindings = bindings or {}
+    missing = [p for p in adef.params if p not in bindings]
+    if missing:
+        raise SessionError(f"{automaton} is parameterized: bind {', '.join(missing)} "
+                           f"(e.g. --bind {missing[0]}=...)")
+    for key, value in bindings.items():
+        if key not in adef.params:
+            raise SessionError(f"--bind {key}={value}: {automaton} has no parameter {key!r}"
+                               f"{suggest(key, adef.params)}; parameters: "
+                               f"{', '.join(adef.params) or 'none'}")
+        tset = program.index.targets.get(adef.params[key])
+        names = [i.name for i in tset.items] if tset is not None else []
+        if tset is not None and value not in names:
+            raise SessionError(f"--bind {key}={value}: {value!r} is not in {tset.name}"
+                               f"{suggest(value, names)}; values: {', '.join(names)}")
+
+
 class Trainer:
     """Drives the team around one trained automaton and records the demonstration."""
 
@@ -38,10 +61,7 @@ class Trainer:
         if self.agent.kind != self.adef.kind:
             raise SessionError(f"{automaton} is for {self.adef.kind}; {agent} is a "
                                f"{self.agent.kind}")
-        missing = [p for p in self.adef.params if p not in (bindings or {})]
-        if missing:
-            raise SessionError(f"{automaton} is parameterized: bind {', '.join(missing)} "
-                               f"(e.g. --bind {missing[0]}=...)")
+        check_bindings(program, automaton, bindings)
         self.bindings = dict(bindings or {})
         self.spec_hash, self.spec_text = spec_identity(program.index)
         samples = initial_samples

@@ -775,6 +775,12 @@ def _check_classifier(c: m.ClassifierDecl) -> list[Diagnostic]:
     return out
 
 
+def check_condition(index: Index, kind: str, cond: m.Condition) -> list[Diagnostic]:
+    """Check a condition on any feature of `kind` against the features' types and values
+    (the check of hand-written rules, used by teleop's `until` too)."""
+    return _check_condition(index, kind, cond, None, None)
+
+
 def _check_condition(index: Index, kind: str, cond: m.Condition, auto: m.AutomatonDecl | None,
                      where: str | None, used: set[str] | None = None) -> list[Diagnostic]:
     """Check features and values of a condition, evaluated on an agent of `kind`.
@@ -849,9 +855,16 @@ def _check_value(info: FeatureInfo, ref: m.Ref, v: m.Value, ordered: bool) -> li
     if not isinstance(v, m.Quantity):
         return [error("E107", f"{ref.name!r} is {info.kind}; compare it with a number, "
                               f"not {v}", v.span)]
+    if not v.unit and info.unit and v.value != 0:
+        same = [u for u in UNITS if dimension(u) == dimension(info.unit) and u != info.unit]
+        other = f" (or another {dimension(info.unit)} unit: {', '.join(same)})" if same else ""
+        return [warning("W204", f"{ref.name!r} is in {info.unit}: the bare number {v.value:g} "
+                                f"is read as {v.value:g} {info.unit}; write the unit, "
+                                f"'{v.value:g} {info.unit}'{other}", v.span)]
     if v.unit:
         if v.unit not in UNITS:
-            return [error("E108", f"unknown unit {v.unit!r}", v.span)]
+            return [error("E108", f"unknown unit {v.unit!r}{suggest(v.unit, UNITS)}; units: "
+                                  f"{', '.join(UNITS)}", v.span)]
         if not info.unit:
             return [error("E108", f"{ref.name!r} has no unit; {v.unit} does not fit", v.span)]
         if dimension(v.unit) != dimension(info.unit):

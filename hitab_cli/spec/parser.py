@@ -220,6 +220,27 @@ def _match_label(exc) -> str | None:
     return candidate
 
 
+_KEYWORDS = frozenset({"and", "or", "not", "in", "else", "from", "when", "true", "false"})
+
+
+def _unknown_unit(text: str, pos: int) -> str | None:
+    """If the syntax error at `pos` is a number followed by a unit hitab does not know
+    (`5 cm/sec`, `2 furlong`), the message that lists the units; else None."""
+    import re
+
+    from hitab_cli.spec.index import suggest
+    from hitab_cli.spec.units import UNITS
+
+    before = re.search(r"(?<![A-Za-z_0-9.])[0-9][0-9.]*\s*([A-Za-z/]*)$", text[:pos])
+    after = re.match(r"[A-Za-z/]*", text[pos:])
+    if before is None:
+        return None
+    word = before.group(1) + (after.group(0) if after else "")
+    if not word or not word[0].isalpha() or word in UNITS or word in _KEYWORDS:
+        return None
+    return f"unknown unit {word!r}{suggest(word, UNITS)}; units: {', '.join(UNITS)}"
+
+
 def _syntax_diagnostic(exc, text: str, path: str) -> Diagnostic:
     from lark.exceptions import UnexpectedCharacters, UnexpectedToken
 
@@ -243,6 +264,11 @@ def _syntax_diagnostic(exc, text: str, path: str) -> Diagnostic:
         found = repr(text[exc.pos_in_stream]) if 0 <= exc.pos_in_stream < len(text) else "?"
     else:
         found = "end of file"
+    pos = exc.pos_in_stream if isinstance(exc, UnexpectedCharacters) else \
+        getattr(token, "start_pos", None)
+    unit = _unknown_unit(text, pos) if isinstance(pos, int) else None
+    if unit is not None:
+        return error("E108", unit, m.Span(path, line, col, line, col + 1))
     msg = f"unexpected {found}"
     if label:
         msg += f": {label}"
