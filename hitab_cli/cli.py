@@ -553,6 +553,8 @@ def train(
                 out.print(console.status_table(reply.data))
             elif "features" in reply.data and len(reply.data) == 1:
                 out.print(console.features_table(reply.data["features"]))
+            elif "truth" in reply.data and len(reply.data) == 1:
+                out.print(console.truth_tables(reply.data["truth"]))
             if reply.quit:
                 break
     except KeyboardInterrupt:

@@ -159,6 +159,45 @@ def features_table(features: dict):
     return t
 
 
+def _cell(v) -> str:
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_cell(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return ", ".join(f"{k}={_cell(x)}" for k, x in v.items())
+    return _fmt(v)
+
+
+def truth_tables(truth: dict):
+    """`truth` in text mode: the world's scalars and objects in one table, then one row per
+    robot (what the simulator knows, not what the sensors report)."""
+    from rich.console import Group
+    from rich.table import Table
+
+    world = Table(title="truth (the simulator's, not the sensors')", show_header=True)
+    world.add_column("what")
+    world.add_column("value", justify="right")
+    parts = [world]
+    for key, v in truth.items():
+        if key == "robots" and isinstance(v, dict):
+            continue
+        if isinstance(v, dict):
+            for k, x in v.items():
+                world.add_row(f"{key}.{k}", _cell(x))
+        else:
+            world.add_row(key, _cell(v))
+    robots = truth.get("robots")
+    if isinstance(robots, dict) and robots:
+        cols = list(dict.fromkeys(k for r in robots.values() if isinstance(r, dict) for k in r))
+        t = Table(show_header=True)
+        t.add_column("robot")
+        for c in cols:
+            t.add_column(c, justify="right")
+        for name, r in robots.items():
+            t.add_row(name, *[_cell(r.get(c, "")) if isinstance(r, dict) else "" for c in cols])
+        parts.append(t)
+    return Group(*parts)
+
+
 def state_samples_table(name: str, counts: dict):
     """End of a session: samples per state (total and user-provided)."""
     from rich.table import Table

@@ -59,7 +59,7 @@ ONESHOT = {"StepForward", "SidestepLeft", "SidestepRight", "KickLeft", "KickRigh
            "WaitForCamera", "RecalibrateGyros", "KickBall",
            # renamed one-shot states of the attacker (`WaitForCamera as LookAgain`, ...)
            "AfterLeft", "AfterRight", "AfterOther", "OtherLeft", "OtherRight",
-           "LookForGoal", "LookToAim", "LookToKick", "LookAgain", "LookToAlign", "Look"}
+           "Look"}
 
 
 DEBUG = bool(os.environ.get("DEMO_DEBUG"))   # DEMO_DEBUG=1: print every testing decision
@@ -961,28 +961,24 @@ class Demonstrator:
         self.finish(t)
 
     def train_Main(self) -> None:
-        """Child soccer: ApproachBall, AlignToGoal, AlignForKick, KickBall, and again, looking
-        (WaitForCamera) between two phases; back to ApproachBall when AlignToGoal or
+        """Child soccer: ApproachBall, AlignToGoal, AlignForKick, KickBall, and again, each
+        phase once the one before is done; back to ApproachBall when AlignToGoal or
         AlignForKick fails (the ball got away), back to AlignForKick when KickBall fails."""
         t = self.open("Main", 1, coarse={"ApproachBall", "AlignToGoal", "AlignForKick",
                                           "KickBall"})
-        after = {"LookForGoal": "AlignToGoal", "LookToAim": "AlignForKick",
-                 "LookToKick": "KickBall", "LookAgain": "ApproachBall"}
 
         def policy(state: str, f: dict) -> str:
             done, failed = yes(f, "done"), yes(f, "failed")
             if state == "Start":
                 return "ApproachBall"
-            if state in after:
-                return after[state]
             if state == "ApproachBall":
-                return "LookForGoal" if done else state
+                return "AlignToGoal" if done else state
             if state == "AlignToGoal":
-                return "LookToAim" if done else "ApproachBall" if failed else state
+                return "AlignForKick" if done else "ApproachBall" if failed else state
             if state == "AlignForKick":
-                return "LookToKick" if done else "ApproachBall" if failed else state
+                return "KickBall" if done else "ApproachBall" if failed else state
             if state == "KickBall":
-                return "LookAgain" if done else "LookToAim" if failed else state
+                return "ApproachBall" if done else "AlignForKick" if failed else state
             return state
 
         kicked = lambda s, f: s == "ApproachBall" and t.truth()["flags"]["kicked"]  # noqa
@@ -1051,11 +1047,11 @@ class Demonstrator:
                            binds={"X": "Ball", "Me": "attacker"})
 
     def param_Main(self) -> None:
-        """Approach (WithCounter over the Ball), look, align (WithCounter over the Goal),
-        kick, look, and again; approach again when aligning fails, and after a failed
-        approach look and try again."""
+        """Approach (WithCounter over the Ball), align (WithCounter over the Goal) once it
+        is done, kick, look, and again; approach again when aligning fails, and after a
+        failed approach look and try again."""
         t = self.open("Main", 1, coarse={"Approach", "AlignToGoal"})
-        after = {"LookToAlign": "AlignToGoal", "KickBall": "Look", "Look": "Approach"}
+        after = {"KickBall": "Look", "Look": "Approach"}
 
         def policy(state: str, f: dict) -> str:
             done, failed = yes(f, "done"), yes(f, "failed")
@@ -1064,7 +1060,7 @@ class Demonstrator:
             if state in after:
                 return after[state]
             if state == "Approach":
-                return "LookToAlign" if done else "Look" if failed else state
+                return "AlignToGoal" if done else "Look" if failed else state
             if state == "AlignToGoal":
                 return "KickBall" if done else "Approach" if failed else state
             return state
@@ -1201,15 +1197,14 @@ class Demonstrator:
 
     def setplay_SetPlayB(self) -> None:
         """SetPlayB on B (A a dummy that passes, then walks to the shot spot): receive A's
-        pass, stop a moment, pass back to A, done."""
+        pass, pass back to A, done."""
         t = self.open("SetPlayB", 1, agent="B", coarse={"ReceiveFromA", "PassToA"})
 
         def policy(state: str, f: dict) -> str:
-            nxt = {"Start": "ReceiveFromA", "AfterReceive": "PassToA"}
-            if state in nxt:
-                return nxt[state]
+            if state == "Start":
+                return "ReceiveFromA"
             if state == "ReceiveFromA":
-                return "AfterReceive" if yes(f, "done") else state
+                return "PassToA" if yes(f, "done") else state
             if state == "PassToA":
                 return "Done" if yes(f, "done") else state
             return state
@@ -1226,17 +1221,15 @@ class Demonstrator:
 
     def setplay_SetPlayA(self) -> None:
         """SetPlayA on A (B a dummy that goes to the pass spot, receives, passes back):
-        pass to B, stop a moment, receive B's pass at the shot spot, stop a moment, shoot,
-        done."""
+        pass to B, receive B's pass at the shot spot, shoot, done."""
         t = self.open("SetPlayA", 1, agent="A",
                       coarse={"PassToB", "ReceiveFromB", "Shoot"})
 
         def policy(state: str, f: dict) -> str:
-            nxt = {"Start": "PassToB", "AfterPass": "ReceiveFromB", "AfterReceive": "Shoot"}
-            if state in nxt:
-                return nxt[state]
+            if state == "Start":
+                return "PassToB"
             if state in ("PassToB", "ReceiveFromB", "Shoot") and yes(f, "done"):
-                return {"PassToB": "AfterPass", "ReceiveFromB": "AfterReceive",
+                return {"PassToB": "ReceiveFromB", "ReceiveFromB": "Shoot",
                         "Shoot": "Done"}[state]
             return state
 

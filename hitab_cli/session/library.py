@@ -121,6 +121,29 @@ class Demonstration:
                                    spec_hash, spec_text)
 
 
+def trimmed_states(entry) -> list[tuple[str, str]]:
+    """The declared states a saved entry left out, each with why: no sample switches to it,
+    or only states that were left out themselves do."""
+    kept = {st["name"] for st in entry.structure["states"]}
+    declared = entry.structure.get("declared_states", [])
+    leads: dict[str, set[str]] = {}
+    for smp in entry.sample_set().active():
+        if smp.next_state != smp.state:
+            leads.setdefault(smp.next_state, set()).add(smp.state)
+    out = []
+    for name in declared:
+        if name in kept or name == "Start":
+            continue
+        sources = sorted(leads.get(name, ()))
+        if not sources:
+            out.append((name, "no sample switches to it"))
+        else:
+            out.append((name, f"only {', '.join(sources)} switch(es) to it, and "
+                              f"{'it is' if len(sources) == 1 else 'they are'} not reached "
+                              f"from Start"))
+    return out
+
+
 def apply_library(program: Program, library) -> list[str]:
     """Give every automaton of the program that the library holds its learned transitions.
 

@@ -445,10 +445,17 @@ class Teleop:
                                                t.features()))})
 
     def _save(self, name: str | None) -> Reply:
+        from hitab_cli.session.library import trimmed_states
+
         entry, path = self.trainer.save(name)
         states = [s["name"] for s in entry.structure["states"]]
-        return Reply(f"saved {entry.name} ({len(entry.sample_set().active())} samples, states "
-                     f"{', '.join(states)}) -> {path}")
+        trimmed = trimmed_states(entry)
+        msg = (f"saved {entry.name} ({len(entry.sample_set().active())} samples, states "
+               f"{', '.join(states)}) -> {path}")
+        if trimmed:
+            msg += "\ntrimmed (left out of the saved automaton): " + "; ".join(
+                f"{s} ({why})" for s, why in trimmed)
+        return Reply(msg, {"trimmed": [{"state": s, "why": why} for s, why in trimmed]})
 
     def _dummy(self, agent: str, behavior: str, bindings: dict[str, str]) -> Reply:
         self.trainer.dummy(agent, behavior, bindings)

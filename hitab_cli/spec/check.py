@@ -858,7 +858,7 @@ def _check_value(info: FeatureInfo, ref: m.Ref, v: m.Value, ordered: bool) -> li
     if not v.unit and info.unit and v.value != 0:
         same = [u for u in UNITS if dimension(u) == dimension(info.unit) and u != info.unit]
         other = f" (or another {dimension(info.unit)} unit: {', '.join(same)})" if same else ""
-        return [warning("W204", f"{ref.name!r} is in {info.unit}: the bare number {v.value:g} "
+        return [warning("W205", f"{ref.name!r} is in {info.unit}: the bare number {v.value:g} "
                                 f"is read as {v.value:g} {info.unit}; write the unit, "
                                 f"'{v.value:g} {info.unit}'{other}", v.span)]
     if v.unit:

@@ -33,6 +33,7 @@ CODES = {
     "W202": "one-shot state with no way out",
     "W203": "feature never used",
     "W204": "behavior kind differs from the world's action",
+    "W205": "bare number on a feature with a unit",
 }
 
 

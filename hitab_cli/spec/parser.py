@@ -223,9 +223,10 @@ def _match_label(exc) -> str | None:
 _KEYWORDS = frozenset({"and", "or", "not", "in", "else", "from", "when", "true", "false"})
 
 
-def _unknown_unit(text: str, pos: int) -> str | None:
+def _unknown_unit(text: str, pos: int) -> tuple[str, int, str] | None:
     """If the syntax error at `pos` is a number followed by a unit hitab does not know
-    (`5 cm/sec`, `2 furlong`), the message that lists the units; else None."""
+    (`5 cm/sec`, `2 furlong`): the message that lists the units, how far before `pos` the
+    unit starts, and the unit as written; else None."""
     import re
 
     from hitab_cli.spec.index import suggest
@@ -238,7 +239,8 @@ def _unknown_unit(text: str, pos: int) -> str | None:
     word = before.group(1) + (after.group(0) if after else "")
     if not word or not word[0].isalpha() or word in UNITS or word in _KEYWORDS:
         return None
-    return f"unknown unit {word!r}{suggest(word, UNITS)}; units: {', '.join(UNITS)}"
+    return (f"unknown unit {word!r}{suggest(word, UNITS)}; units: {', '.join(UNITS)}",
+            len(before.group(1)), word)
 
 
 def _syntax_diagnostic(exc, text: str, path: str) -> Diagnostic:
@@ -268,7 +270,8 @@ def _syntax_diagnostic(exc, text: str, path: str) -> Diagnostic:
         getattr(token, "start_pos", None)
     unit = _unknown_unit(text, pos) if isinstance(pos, int) else None
     if unit is not None:
-        return error("E108", unit, m.Span(path, line, col, line, col + 1))
+        start = max(1, col - unit[1])
+        return error("E108", unit[0], m.Span(path, line, start, line, start + len(unit[2])))
     msg = f"unexpected {found}"
     if label:
         msg += f": {label}"
