@@ -168,8 +168,8 @@ def _cell(v) -> str:
 
 
 def truth_tables(truth: dict):
-    """`truth` in text mode: the world's scalars and objects in one table, then one row per
-    robot (what the simulator knows, not what the sensors report)."""
+    """`truth` in text mode: the world's scalars and objects in one table, then each robot's
+    (what the simulator knows, not what the sensors report)."""
     from rich.console import Group
     from rich.table import Table
 
@@ -187,13 +187,14 @@ def truth_tables(truth: dict):
             world.add_row(key, _cell(v))
     robots = truth.get("robots")
     if isinstance(robots, dict) and robots:
-        cols = list(dict.fromkeys(k for r in robots.values() if isinstance(r, dict) for k in r))
         t = Table(show_header=True)
         t.add_column("robot")
-        for c in cols:
-            t.add_column(c, justify="right")
+        t.add_column("what")
+        t.add_column("value", justify="right")
         for name, r in robots.items():
-            t.add_row(name, *[_cell(r.get(c, "")) if isinstance(r, dict) else "" for c in cols])
+            items = r.items() if isinstance(r, dict) else [("", r)]
+            for i, (k, v) in enumerate(items):
+                t.add_row(name if i == 0 else "", k, _cell(v), end_section=i == len(items) - 1)
         parts.append(t)
     return Group(*parts)
 

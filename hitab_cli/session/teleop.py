@@ -23,7 +23,8 @@ COMMANDS = {
     "tick": "tick [N]                    advance N control ticks (default 1)",
     "run": "run SECONDS                 advance the world SECONDS of simulated time",
     "until": "until EVENT [max SECONDS]  advance until done, failed, change, a state, or a "
-             "condition (BumpPressed == true)",
+             "condition (BumpPressed == true); 'until done' waits for this automaton's own "
+             "Done, 'until done == true' for the feature done (the current state's child)",
     "undo": "undo                        remove the samples of the last switch",
     "unlearn": "unlearn                     use the last correction to find and delete the "
                "earlier samples that caused the error",

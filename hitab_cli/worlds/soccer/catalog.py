@@ -25,6 +25,11 @@ Conventions shared by everything that reads this world:
 - Set-play behaviours (section 5 of the RoboCup paper) rest on localization: they use the
   robot's true pose and its own last camera sighting of the ball in field coordinates;
   team signals ("Ready", "Kick") are broadcast instantly to every robot.
+- Signals over time: Kick(P) rises when P starts kick_ball and drops signal.seconds (5 s, as
+  in the paper) later. Ready(P) is raised by goto_position and align_to_target on every tick
+  P is in place, so it holds while P stays there; it drops signal.seconds after P was last in
+  place while P stands still (stop, wait_camera, recalibrate_gyros) or keeps the same
+  behaviour, and at once when P kicks or starts anything else. Neither is latched.
 - Episodes end at the time limit (episode.seconds), a goal, or the ball leaving the field;
   a penalty episode (with penalty.end_on_kick) also once the first kick has hit the ball and
   the ball has stopped, and a set play once a shot has been taken and the ball has stopped.
@@ -274,5 +279,9 @@ CATALOG = WorldCatalog(
     doc="Kid-size humanoid soccer (RoboCup paper): penalty kicks (section 4) and two-robot "
         "set plays (section 5) on a 6 x 4 m field. P and R also take the team's agent ids. "
         "Penalty success: the first kick hits the ball within penalty.limit; set-play "
-        "success: two completed passes and a shot.",
+        "success: two completed passes and a shot. Team signals over time: Kicked(P) rises "
+        "when P starts kick_ball and drops signal.seconds (5 s) later; Ready(P) holds while "
+        "P is in place (goto_position, align_to_target) and drops signal.seconds after P "
+        "was last in place, or at once when P kicks or does anything else. Neither is "
+        "latched.",
 )
