@@ -1148,6 +1148,20 @@ class Demonstrator:
         t.show(policy, 40, stop=done)
         # Tests: B at its spot long before A is aligned (A waits at Start for 12 s first),
         # B setting off 15 s late (A must wait for it), and as it comes.
+        told = [False]
+
+        def not_yet(b) -> None:
+            """B moves; the first time A stands aligned while B is not ready, the
+            demonstrator says "wait" (a correction to stay in Align) before A kicks: once
+            the kick has started A is no longer Ready, so a correction after it could not
+            show what A should have waited for."""
+            b()
+            if t.mode == "test" and t.state == "Align" and not told[0]:
+                f = t.features()
+                if yes(f, "Ready(M)") and not yes(f, "Ready(R)"):
+                    told[0] = True
+                    t.go("Align")
+
         for seed, a_late, b_late in [(2, 12, 0), (3, 0, 15), (4, 0, 0), (5, 12, 0)]:
             t.reset(seed)
             b = self.Dummy(t, "B", [("Stop", lambda tr, late=b_late: tr["time"] >= late),
@@ -1156,7 +1170,7 @@ class Demonstrator:
             if a_late:
                 t.train()
                 t.run(a_late)
-            t.watch(policy, 50, react=b)
+            t.watch(policy, 50, react=lambda b=b: not_yet(b))
         self.finish(t)
 
     def setplay_Receive(self) -> None:
