@@ -59,7 +59,7 @@ ONESHOT = {"StepForward", "SidestepLeft", "SidestepRight", "KickLeft", "KickRigh
            "WaitForCamera", "RecalibrateGyros", "KickBall",
            # renamed one-shot states of the attacker (`WaitForCamera as LookAgain`, ...)
            "AfterLeft", "AfterRight", "AfterOther", "OtherLeft", "OtherRight",
-           "Look"}
+           "Look", "LookToAim"}
 
 
 DEBUG = bool(os.environ.get("DEMO_DEBUG"))   # DEMO_DEBUG=1: print every testing decision
@@ -974,11 +974,13 @@ class Demonstrator:
             if state == "ApproachBall":
                 return "AlignToGoal" if done else state
             if state == "AlignToGoal":
-                return "AlignForKick" if done else "ApproachBall" if failed else state
+                return "LookToAim" if done else "ApproachBall" if failed else state
+            if state == "LookToAim":
+                return "AlignForKick"
             if state == "AlignForKick":
                 return "KickBall" if done else "ApproachBall" if failed else state
             if state == "KickBall":
-                return "ApproachBall" if done else "AlignForKick" if failed else state
+                return "ApproachBall" if done else "LookToAim" if failed else state
             return state
 
         kicked = lambda s, f: s == "ApproachBall" and t.truth()["flags"]["kicked"]  # noqa
