@@ -356,3 +356,37 @@ def test_a_library_entry_that_no_longer_fits_the_spec_is_refused(tmp_path):
 
     with pytest.raises(LearnError, match="trained with features Bump"):
         apply_library(Program(load_checked(changed)), trainer.library)
+
+
+JOINT = SEQUENCE.replace("team { robot r: Bot }", """
+controller Pair over a: Bot, b: Bot {
+  feature AllDone = all(done)
+  joint BothA { a: A, b: A }
+  joint BothAgain { a: A, b: A }
+}
+automaton Twice for Pair {
+  features AllDone
+  states BothA, BothAgain, Done
+}
+team { robot x: Bot  robot y: Bot  controller p: Pair over x, y }
+""")
+
+
+def test_the_default_sample_into_a_joint_behavior_sees_its_subordinates_fresh(tmp_path):
+    spec = tmp_path / "joint.hitab"
+    spec.write_text(JOINT, encoding="utf-8")
+    index = load_checked(spec)
+    env = FakeEnv()
+    for robot in ("x", "y"):
+        env.set(robot, "bump", "false")
+        env.set(robot, "dist", 5.0)
+    trainer = Trainer(Program(index), "Twice", "p", env)
+    trainer.switch("BothA")
+    trainer.tick(2)
+    for robot in ("x", "y"):
+        env.set(robot, "bump", "true")
+    trainer.tick(3)
+    assert trainer.features() == ("true",)  # both subordinates' A said Done
+    new = trainer.switch("BothAgain")
+    assert [(s.state, s.features, s.next_state) for s in new] == [
+        ("BothA", ("true",), "BothAgain"), ("BothAgain", ("false",), "BothAgain")]
