@@ -209,6 +209,46 @@ def features_table(features: dict):
     return t
 
 
+def _cell(v) -> str:
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_cell(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return ", ".join(f"{k}={_cell(x)}" for k, x in v.items())
+    return _fmt(v)
+
+
+def truth_tables(truth: dict):
+    """`truth` in text mode: the world's scalars and objects in one table, then each robot's
+    (what the simulator knows, not what the sensors report)."""
+    from rich.console import Group
+    from rich.table import Table
+
+    world = Table(title="truth (the simulator's, not the sensors')", show_header=True)
+    world.add_column("what")
+    world.add_column("value", justify="right")
+    parts = [world]
+    for key, v in truth.items():
+        if key == "robots" and isinstance(v, dict):
+            continue
+        if isinstance(v, dict):
+            for k, x in v.items():
+                world.add_row(f"{key}.{k}", _cell(x))
+        else:
+            world.add_row(key, _cell(v))
+    robots = truth.get("robots")
+    if isinstance(robots, dict) and robots:
+        t = Table(show_header=True)
+        t.add_column("robot")
+        t.add_column("what")
+        t.add_column("value", justify="right")
+        for name, r in robots.items():
+            items = r.items() if isinstance(r, dict) else [("", r)]
+            for i, (k, v) in enumerate(items):
+                t.add_row(name if i == 0 else "", k, _cell(v), end_section=i == len(items) - 1)
+        parts.append(t)
+    return Group(*parts)
+
+
 def state_samples_table(name: str, counts: dict):
     """End of a session: samples per state (total and user-provided)."""
     from rich.table import Table

@@ -59,7 +59,7 @@ ONESHOT = {"StepForward", "SidestepLeft", "SidestepRight", "KickLeft", "KickRigh
            "WaitForCamera", "RecalibrateGyros", "KickBall",
            # renamed one-shot states of the attacker (`WaitForCamera as LookAgain`, ...)
            "AfterLeft", "AfterRight", "AfterOther", "OtherLeft", "OtherRight",
-           "LookForGoal", "LookToAim", "LookToKick", "LookAgain", "LookToAlign", "Look"}
+           "Look", "LookToAim"}
 
 
 DEBUG = bool(os.environ.get("DEMO_DEBUG"))   # DEMO_DEBUG=1: print every testing decision
@@ -241,10 +241,10 @@ class Session(Teleop):
             want = policy(before, f)
             if want == before:
                 return None
-            if self.moved:
-                self.test()         # (so that the correction is charged to this state)
-        self.go(want)
-        self.test()
+        if got != before:
+            self.correct_move(before, want)
+        else:
+            self.go(want)       # a wrong stay: corrected where it is, at the features now
         return False, want == "Done"
 
     def watch(self, policy: Policy, seconds: float, ok: Judge | None = None,
@@ -255,11 +255,11 @@ class Session(Teleop):
         which differences are fine). Ends when it finishes (Done/Failed), when `stop`
         holds, or after `seconds`. True if nothing needed correcting.
 
-        Choices are judged on the features the automaton decided on. A wrong move is
-        corrected at once (hitab charges the correction to the state that moved, at those
-        features). A wrong stay is corrected at the features of the moment of the
-        correction, one tick later, which the corrective sample gets: if a fresh camera
-        frame has meanwhile made staying right, there is nothing to correct."""
+        Choices are judged on the features the automaton decided on. A correction records
+        the state the automaton is in and the features of the moment of the correction. A
+        wrong stay is corrected where it is, one tick later: if a fresh camera frame has
+        meanwhile made staying right, there is nothing to correct. A wrong move is put back
+        first (`correct_move`), then corrected in the state that moved."""
         self.test()         # (also forgets the moves of an earlier episode)
         clean = True
         flags = any(k in ("done", "failed") for k in self.banner["features"])
@@ -304,10 +304,10 @@ class Session(Teleop):
                 if self.corrections > 40:
                     raise DemoError(f"{self.automaton}: too many corrections ({before} -> "
                                     f"{got}, wanted {want}, features {f})")
-                if got == before and self.moved:
-                    self.test()      # (so that the correction is charged to this state)
-                self.go(want)
-                self.test()
+                if got == before:
+                    self.go(want)    # a wrong stay: corrected where it is, at the features now
+                else:
+                    self.correct_move(before, want)
                 finished = want in ("Done", "Failed")
                 after = self.features()
             f = after
@@ -961,28 +961,26 @@ class Demonstrator:
         self.finish(t)
 
     def train_Main(self) -> None:
-        """Child soccer: ApproachBall, AlignToGoal, AlignForKick, KickBall, and again, looking
-        (WaitForCamera) between two phases; back to ApproachBall when AlignToGoal or
+        """Child soccer: ApproachBall, AlignToGoal, AlignForKick, KickBall, and again, each
+        phase once the one before is done; back to ApproachBall when AlignToGoal or
         AlignForKick fails (the ball got away), back to AlignForKick when KickBall fails."""
         t = self.open("Main", 1, coarse={"ApproachBall", "AlignToGoal", "AlignForKick",
                                           "KickBall"})
-        after = {"LookForGoal": "AlignToGoal", "LookToAim": "AlignForKick",
-                 "LookToKick": "KickBall", "LookAgain": "ApproachBall"}
 
         def policy(state: str, f: dict) -> str:
             done, failed = yes(f, "done"), yes(f, "failed")
             if state == "Start":
                 return "ApproachBall"
-            if state in after:
-                return after[state]
             if state == "ApproachBall":
-                return "LookForGoal" if done else state
+                return "AlignToGoal" if done else state
             if state == "AlignToGoal":
                 return "LookToAim" if done else "ApproachBall" if failed else state
+            if state == "LookToAim":
+                return "AlignForKick"
             if state == "AlignForKick":
-                return "LookToKick" if done else "ApproachBall" if failed else state
+                return "KickBall" if done else "ApproachBall" if failed else state
             if state == "KickBall":
-                return "LookAgain" if done else "LookToAim" if failed else state
+                return "ApproachBall" if done else "LookToAim" if failed else state
             return state
 
         kicked = lambda s, f: s == "ApproachBall" and t.truth()["flags"]["kicked"]  # noqa
@@ -1051,11 +1049,11 @@ class Demonstrator:
                            binds={"X": "Ball", "Me": "attacker"})
 
     def param_Main(self) -> None:
-        """Approach (WithCounter over the Ball), look, align (WithCounter over the Goal),
-        kick, look, and again; approach again when aligning fails, and after a failed
-        approach look and try again."""
+        """Approach (WithCounter over the Ball), align (WithCounter over the Goal) once it
+        is done, kick, look, and again; approach again when aligning fails, and after a
+        failed approach look and try again."""
         t = self.open("Main", 1, coarse={"Approach", "AlignToGoal"})
-        after = {"LookToAlign": "AlignToGoal", "KickBall": "Look", "Look": "Approach"}
+        after = {"KickBall": "Look", "Look": "Approach"}
 
         def policy(state: str, f: dict) -> str:
             done, failed = yes(f, "done"), yes(f, "failed")
@@ -1064,7 +1062,7 @@ class Demonstrator:
             if state in after:
                 return after[state]
             if state == "Approach":
-                return "LookToAlign" if done else "Look" if failed else state
+                return "AlignToGoal" if done else "Look" if failed else state
             if state == "AlignToGoal":
                 return "KickBall" if done else "Approach" if failed else state
             return state
@@ -1152,6 +1150,20 @@ class Demonstrator:
         t.show(policy, 40, stop=done)
         # Tests: B at its spot long before A is aligned (A waits at Start for 12 s first),
         # B setting off 15 s late (A must wait for it), and as it comes.
+        told = [False]
+
+        def not_yet(b) -> None:
+            """B moves; the first time A stands aligned while B is not ready, the
+            demonstrator says "wait" (a correction to stay in Align) before A kicks: once
+            the kick has started A is no longer Ready, so a correction after it could not
+            show what A should have waited for."""
+            b()
+            if t.mode == "test" and t.state == "Align" and not told[0]:
+                f = t.features()
+                if yes(f, "Ready(M)") and not yes(f, "Ready(R)"):
+                    told[0] = True
+                    t.go("Align")
+
         for seed, a_late, b_late in [(2, 12, 0), (3, 0, 15), (4, 0, 0), (5, 12, 0)]:
             t.reset(seed)
             b = self.Dummy(t, "B", [("Stop", lambda tr, late=b_late: tr["time"] >= late),
@@ -1160,7 +1172,7 @@ class Demonstrator:
             if a_late:
                 t.train()
                 t.run(a_late)
-            t.watch(policy, 50, react=b)
+            t.watch(policy, 50, react=lambda b=b: not_yet(b))
         self.finish(t)
 
     def setplay_Receive(self) -> None:
@@ -1201,15 +1213,14 @@ class Demonstrator:
 
     def setplay_SetPlayB(self) -> None:
         """SetPlayB on B (A a dummy that passes, then walks to the shot spot): receive A's
-        pass, stop a moment, pass back to A, done."""
+        pass, pass back to A, done."""
         t = self.open("SetPlayB", 1, agent="B", coarse={"ReceiveFromA", "PassToA"})
 
         def policy(state: str, f: dict) -> str:
-            nxt = {"Start": "ReceiveFromA", "AfterReceive": "PassToA"}
-            if state in nxt:
-                return nxt[state]
+            if state == "Start":
+                return "ReceiveFromA"
             if state == "ReceiveFromA":
-                return "AfterReceive" if yes(f, "done") else state
+                return "PassToA" if yes(f, "done") else state
             if state == "PassToA":
                 return "Done" if yes(f, "done") else state
             return state
@@ -1226,17 +1237,15 @@ class Demonstrator:
 
     def setplay_SetPlayA(self) -> None:
         """SetPlayA on A (B a dummy that goes to the pass spot, receives, passes back):
-        pass to B, stop a moment, receive B's pass at the shot spot, stop a moment, shoot,
-        done."""
+        pass to B, receive B's pass at the shot spot, shoot, done."""
         t = self.open("SetPlayA", 1, agent="A",
                       coarse={"PassToB", "ReceiveFromB", "Shoot"})
 
         def policy(state: str, f: dict) -> str:
-            nxt = {"Start": "PassToB", "AfterPass": "ReceiveFromB", "AfterReceive": "Shoot"}
-            if state in nxt:
-                return nxt[state]
+            if state == "Start":
+                return "PassToB"
             if state in ("PassToB", "ReceiveFromB", "Shoot") and yes(f, "done"):
-                return {"PassToB": "AfterPass", "ReceiveFromB": "AfterReceive",
+                return {"PassToB": "ReceiveFromB", "ReceiveFromB": "Shoot",
                         "Shoot": "Done"}[state]
             return state
 

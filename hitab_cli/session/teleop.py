@@ -23,10 +23,11 @@ COMMANDS = {
     "tick": "tick [N]                    advance N control ticks (default 1)",
     "run": "run SECONDS                 advance the world SECONDS of simulated time",
     "until": "until EVENT [max SECONDS]  advance until done, failed, change, a state, or a "
-             "condition (BumpPressed == true)",
+             "condition (BumpPressed == true); 'until done' waits for this automaton's own "
+             "Done, 'until done == true' for the feature done (the current state's child)",
     "undo": "undo                        remove the samples of the last switch",
-    "unlearn": "unlearn                     use the last correction to delete the samples "
-               "that caused the error",
+    "unlearn": "unlearn                     use the last correction to find and delete the "
+               "earlier samples that caused the error",
     "reset": "reset [SEED]                start a new episode (same seed unless given)",
     "status": "status                      mode, state, features and samples per state",
     "features": "features                    the current feature vector",
@@ -59,6 +60,11 @@ class _Command:
     advances: bool = False
 
 
+def _values(features) -> str:
+    """A feature vector as the trainer reads it: [true, 0.076]."""
+    return "[" + ", ".join(v if isinstance(v, str) else f"{v:.4g}" for v in features) + "]"
+
+
 class Teleop:
     """Executes teleoperation commands on a training session."""
 
@@ -87,6 +93,10 @@ class Teleop:
         head, args = words[0], words[1:]
         t = self.trainer
         if head not in COMMANDS:
+            states = t.adef.states
+            if head not in states and all(st.behavior != head for st in states.values()):
+                hint = suggest(head, list(COMMANDS) + self.state_names())
+                raise SessionError(f"unknown command or state {head!r}{hint}; type help")
             state = self._match_state(head, args)
             if state is not None:
                 return _Command("go", lambda: self._go(state))
@@ -255,14 +265,24 @@ class Teleop:
                                "condition such as 'BumpPressed == true'")
         text = " ".join(args)
         parts = [p.strip() for p in text.split(" or ")]
+        notes: list[str] = []
         if any(self._event(p) for p in parts):
             # events (done, failed, change, a state) may be or-ed with conditions
-            tests = [self._event(p) or self._condition(p) for p in parts]
+            tests = [self._event(p) or self._condition(p, notes) for p in parts]
             test = (lambda: any(f() for f in tests))
         else:
-            test = self._condition(text)
+            test = self._condition(text, notes)
         n = max(1, round(limit / t.env.control_dt))
-        return _Command("until", lambda: self._advance(n, test, text), True)
+
+        def apply() -> Reply:
+            reply = self._advance(n, test, text)
+            if notes:
+                reply.message = "\n".join(f"warning: {w}" for w in notes) + "\n" + \
+                    reply.message
+                reply.data["warnings"] = list(notes)
+            return reply
+
+        return _Command("until", apply, True)
 
     def _event(self, word: str):
         """A test for an event word (done, failed, change, a state name), or None."""
@@ -276,9 +296,12 @@ class Teleop:
             return lambda: t.hfa.state == word
         return None
 
-    def _condition(self, text: str):
+    def _condition(self, text: str, notes: list[str]):
+        """A test for a condition, checked like a spec's rules (types, values, units);
+        its warnings go to `notes`."""
         from hitab_cli.hfa.conditions import compile_condition
         from hitab_cli.spec import model as m
+        from hitab_cli.spec.check import check_condition
         from hitab_cli.spec.parser import parse_condition
 
         t = self.trainer
@@ -289,6 +312,11 @@ class Teleop:
             raise SessionError(f"not an event or condition: {text!r} ({d.message})") from None
         index = t.program.index
         kind = t.agent.kind
+        diags = check_condition(index, kind, cond)
+        errors = [d.message for d in diags if d.is_error]
+        if errors:
+            raise SessionError(f"cannot wait for {text!r}: {'; '.join(errors)}")
+        notes.extend(d.message for d in diags if not d.is_error)
         names = index.feature_names(kind)
         refs: list[m.Ref] = []
 
@@ -349,15 +377,19 @@ class Teleop:
         before = t.state
         corrective = t.mode == "test"
         new = t.switch(state)
-        what = "correction" if corrective else "switch"
-        kinds = ", ".join(f"<{s.state} -> {s.next_state}>" + (" default" if s.kind == "default"
-                                                             else "") for s in new)
+        shown = "; ".join(f"{s.kind} <{s.state}, {_values(s.features)}, {s.next_state}>"
+                          for s in new)
         msg = f"{before} -> {state}"
-        if new:
-            msg += f"  ({what}: {kinds})"
-        elif state == before:
+        if corrective:
+            msg += (f"  (correction: recorded {shown}; transitions rebuilt; still testing, "
+                    f"'train' to demonstrate by hand)")
+        elif new:
+            msg += f"  (switch: recorded {shown})"
+        else:
             msg += "  (already there: no sample)"
-        return Reply(msg, {"from": before, "to": state, "samples": [s.id for s in new]})
+        return Reply(msg, {"from": before, "to": state, "corrective": corrective,
+                           "testing": t.mode == "test", "samples": [s.id for s in new],
+                           "recorded": [s.to_data() for s in new]})
 
     def _mode(self, mode: str) -> Reply:
         self.trainer.set_mode(mode)
@@ -414,10 +446,17 @@ class Teleop:
                                                t.features()))})
 
     def _save(self, name: str | None) -> Reply:
+        from hitab_cli.session.library import trimmed_states
+
         entry, path = self.trainer.save(name)
         states = [s["name"] for s in entry.structure["states"]]
-        return Reply(f"saved {entry.name} ({len(entry.sample_set().active())} samples, states "
-                     f"{', '.join(states)}) -> {path}")
+        trimmed = trimmed_states(entry)
+        msg = (f"saved {entry.name} ({len(entry.sample_set().active())} samples, states "
+               f"{', '.join(states)}) -> {path}")
+        if trimmed:
+            msg += "\ntrimmed (left out of the saved automaton): " + "; ".join(
+                f"{s} ({why})" for s, why in trimmed)
+        return Reply(msg, {"trimmed": [{"state": s, "why": why} for s, why in trimmed]})
 
     def _dummy(self, agent: str, behavior: str, bindings: dict[str, str]) -> Reply:
         self.trainer.dummy(agent, behavior, bindings)

@@ -35,6 +35,7 @@ CODES = {
     "W203": "feature never used",
     "W204": "behavior kind differs from the world's action",
     "W205": "a task reads a flag its automaton never raises",
+    "W206": "bare number on a feature with a unit",
 }
 
 

@@ -230,6 +230,29 @@ def _match_label(exc) -> str | None:
     return candidate
 
 
+_KEYWORDS = frozenset({"and", "or", "not", "in", "else", "from", "when", "true", "false"})
+
+
+def _unknown_unit(text: str, pos: int) -> tuple[str, int, str] | None:
+    """If the syntax error at `pos` is a number followed by a unit hitab does not know
+    (`5 cm/sec`, `2 furlong`): the message that lists the units, how far before `pos` the
+    unit starts, and the unit as written; else None."""
+    import re
+
+    from hitab_cli.spec.index import suggest
+    from hitab_cli.spec.units import UNITS
+
+    before = re.search(r"(?<![A-Za-z_0-9.])[0-9][0-9.]*[ \t]*([A-Za-z/]*)$", text[:pos])
+    after = re.match(r"[A-Za-z/]*", text[pos:])
+    if before is None:
+        return None
+    word = before.group(1) + (after.group(0) if after else "")
+    if not word or not word[0].isalpha() or word in UNITS or word in _KEYWORDS:
+        return None
+    return (f"unknown unit {word!r}{suggest(word, UNITS)}; units: {', '.join(UNITS)}",
+            len(before.group(1)), word)
+
+
 def _syntax_diagnostic(exc, text: str, path: str) -> Diagnostic:
     from lark.exceptions import UnexpectedCharacters, UnexpectedToken
 
@@ -253,6 +276,12 @@ def _syntax_diagnostic(exc, text: str, path: str) -> Diagnostic:
         found = repr(text[exc.pos_in_stream]) if 0 <= exc.pos_in_stream < len(text) else "?"
     else:
         found = "end of file"
+    pos = exc.pos_in_stream if isinstance(exc, UnexpectedCharacters) else \
+        getattr(token, "start_pos", None)
+    unit = _unknown_unit(text, pos) if isinstance(pos, int) else None
+    if unit is not None:
+        start = max(1, col - unit[1])
+        return error("E108", unit[0], m.Span(path, line, start, line, start + len(unit[2])))
     msg = f"unexpected {found}"
     if label:
         msg += f": {label}"
