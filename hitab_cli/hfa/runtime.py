@@ -20,6 +20,7 @@ from hitab_cli.errors import HitabError
 from hitab_cli.hfa.conditions import Predicate, compile_condition, compile_condition_many
 from hitab_cli.spec import model as m
 from hitab_cli.spec.check import resolve_target, state_table
+from hitab_cli.spec.classifiers import DEFAULT_CLASSIFIER, written_value
 from hitab_cli.spec.index import BUILTIN_FEATURE_INFO, FeatureInfo, Index
 from hitab_cli.spec.units import UNITS, to_si
 
@@ -202,14 +203,11 @@ class Program:
                                                 if r.name in by_name else []))
                 compiled.append((pred, dst))
             rules[src] = compiled
-        classifier = decl.classifier.name if decl.classifier else "tree"
+        classifier = decl.classifier.name if decl.classifier else DEFAULT_CLASSIFIER
         settings = {}
         if decl.classifier:
             for a in decl.classifier.args:
-                v = a.value
-                settings[a.name] = (int(v.value) if isinstance(v, m.Quantity) and
-                                    v.value.is_integer() else
-                                    v.value if isinstance(v, m.Quantity) else str(v))
+                settings[a.name] = written_value(classifier, a.name, a.value)[0]
         return AutomatonDef(decl.name, kind, dict(index.params.get(decl.name, {})), states,
                             features, rules, classifier, settings)
 

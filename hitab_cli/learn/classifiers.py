@@ -8,6 +8,8 @@ Classifiers:
 
 - ``"tree"`` (default): scikit-learn's ``DecisionTreeClassifier(criterion="entropy")`` with a
   fixed ``random_state``, compiled to plain lists (:class:`TreeTransition`).
+- ``"c45"``: C4.5 as Weka's J48 builds it (:mod:`c45`): gain ratio, multiway categorical
+  splits, pessimistic pruning; plain Python, compiled to a :class:`C45Transition`.
 - ``"knn"``: k-nearest-neighbors on the distance embedding of :mod:`features`; fitting only
   stores the scaled points, so it needs neither numpy nor scikit-learn.
 
@@ -27,51 +29,27 @@ from hitab_cli.learn.compiled import (
 )
 from hitab_cli.learn.features import DistanceScaler, Encoder, FeatureSpec
 from hitab_cli.learn.samples import Sample, SampleSet
+from hitab_cli.spec.classifiers import CLASSIFIER_SETTINGS, CLASSIFIERS, settings_problems
 
-CLASSIFIERS = ("tree", "knn")
-
-#: Settings passed through to ``DecisionTreeClassifier``.
-TREE_SETTINGS = frozenset(
-    {
-        "criterion",
-        "splitter",
-        "max_depth",
-        "min_samples_split",
-        "min_samples_leaf",
-        "min_weight_fraction_leaf",
-        "max_features",
-        "max_leaf_nodes",
-        "min_impurity_decrease",
-        "class_weight",
-        "ccp_alpha",
-    }
-)
-KNN_SETTINGS = frozenset({"n_neighbors", "weights"})
+#: Settings of each classifier: :data:`hitab_cli.spec.classifiers.CLASSIFIER_SETTINGS`, the
+#: table the spec checker reads too.
+TREE_SETTINGS = frozenset(CLASSIFIER_SETTINGS["tree"])
+KNN_SETTINGS = frozenset(CLASSIFIER_SETTINGS["knn"])
+C45_SETTINGS = frozenset(CLASSIFIER_SETTINGS["c45"])
 
 
 def check_settings(classifier: str, settings: Mapping[str, Any] | None) -> dict[str, Any]:
-    """Validate the classifier name and its setting names; return the settings as a dict.
+    """Validate the classifier name, its setting names and values; return the settings as a dict.
 
     Raises:
-        LearnError: unknown classifier or unknown settings (all named), bad knn values.
+        LearnError: unknown classifier or settings (all named), or a bad value.
     """
-    if classifier not in CLASSIFIERS:
-        raise LearnError(f"unknown classifier {classifier!r} (choose {' or '.join(CLASSIFIERS)})")
     settings = dict(settings or {})
-    allowed = TREE_SETTINGS if classifier == "tree" else KNN_SETTINGS
-    unknown = sorted(set(settings) - allowed)
-    if unknown:
-        raise LearnError(
-            f"unknown {classifier} setting{'s' if len(unknown) > 1 else ''} {', '.join(unknown)} "
-            f"(known: {', '.join(sorted(allowed))})"
-        )
-    if classifier == "knn":
-        k = settings.get("n_neighbors", 5)
-        if isinstance(k, bool) or not isinstance(k, int) or k < 1:
-            raise LearnError(f"knn setting n_neighbors must be a positive integer, not {k!r}")
-        w = settings.get("weights", "uniform")
-        if w not in ("uniform", "distance"):
-            raise LearnError(f"knn setting weights must be uniform or distance, not {w!r}")
+    problems = settings_problems(classifier, settings)
+    if problems:
+        if classifier in CLASSIFIERS and not problems[0].startswith("unknown"):
+            raise LearnError(f"{classifier} settings rejected: {'; '.join(problems)}")
+        raise LearnError(problems[0])
     return settings
 
 
@@ -208,6 +186,10 @@ def fit_state(
         return ConstantTransition(labels.pop(), features)
     if classifier == "tree":
         return TreeLearner(features, settings, random_state).fit(samples).transition_
+    if classifier == "c45":
+        from hitab_cli.learn.c45 import C45Learner
+
+        return C45Learner(features, settings).fit(samples).transition_
     return KNNLearner(features, **settings).fit(samples).transition_
 
 

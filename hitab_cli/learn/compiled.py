@@ -107,6 +107,9 @@ class TreeTransition(TransitionFunction):
     """
 
     kind = "tree"
+    #: Columns are rounded to float32 before each test (scikit-learn's trees); a
+    #: :class:`C45Transition` compares the float64 columns.
+    float32 = True
 
     def __init__(
         self,
@@ -155,9 +158,13 @@ class TreeTransition(TransitionFunction):
                 if not math.isfinite(self.threshold[i]):
                     raise LearnError(f"tree node {i} has a non-finite threshold")
 
+    def row(self, values: Sequence[Any]) -> Sequence[float]:
+        """The encoded columns the node tests compare (float32 or float64, see `float32`)."""
+        return self.encoder.encode32(values) if self.float32 else self.encoder.encode(values)
+
     def leaf(self, values: Sequence[Any]) -> int:
         """Index of the leaf node that raw vector `values` reaches."""
-        row = self.encoder.encode32(values)
+        row = self.row(values)
         feature, threshold, left, right = self.feature, self.threshold, self.left, self.right
         node = 0
         f = feature[0]
@@ -218,7 +225,7 @@ class TreeTransition(TransitionFunction):
 
     def to_data(self) -> dict[str, Any]:
         return {
-            "type": "tree",
+            "type": self.kind,
             "features": self._features_data(),
             "classes": list(self.classes),
             "nodes": {
@@ -229,6 +236,18 @@ class TreeTransition(TransitionFunction):
                 "label": list(self.label),
             },
         }
+
+
+class C45Transition(TreeTransition):
+    """A compiled C4.5 tree (:mod:`hitab_cli.learn.c45`): the node arrays of a
+    :class:`TreeTransition`, tested in float64, ``row[feature[i]] <= threshold[i]``.
+
+    A multiway split on a categorical feature is a chain of one-hot tests; a threshold is
+    a training value, compared exactly.
+    """
+
+    kind = "c45"
+    float32 = False
 
 
 # -- float32 thresholds as float64 boundaries --------------------------------------------
@@ -411,7 +430,7 @@ class _TreeCodegen:
                 inner, after = tf.right[node], tf.left[node]  # 1.0 > thr goes right
             else:
                 var = self._column(col, out, pad, have)
-                b, strict = float32_le_bound(thr)
+                b, strict = float32_le_bound(thr) if tf.float32 else (thr, False)
                 test = f"{var} {'<' if strict else '<='} {_lit_float(b)}"
                 inner, after = tf.left[node], tf.right[node]
             out.append(f"{pad}if {test}:")
@@ -591,14 +610,14 @@ def transition_from_data(d: Any) -> TransitionFunction:
             if not isinstance(target, str) or not target:
                 raise LearnError("target must be a state name")
             return ConstantTransition(target, features)
-        if kind == "tree":
+        if kind in ("tree", "c45"):
             _expect_keys(d, {"type", "features", "classes", "nodes"}, where)
             classes = _list_of(d, "classes", str, where)
             nodes = d["nodes"]
             if not isinstance(nodes, dict):
                 raise LearnError("nodes must be an object")
             _expect_keys(nodes, {"feature", "threshold", "left", "right", "label"}, "nodes")
-            return TreeTransition(
+            return (TreeTransition if kind == "tree" else C45Transition)(
                 features,
                 classes,
                 _list_of(nodes, "feature", int, "nodes"),
@@ -636,7 +655,7 @@ def transition_from_data(d: Any) -> TransitionFunction:
         if str(exc).startswith(where):
             raise
         raise LearnError(f"{where}: {exc}") from None
-    raise LearnError(f"unknown transition type {kind!r} (expected constant, tree or knn)")
+    raise LearnError(f"unknown transition type {kind!r} (expected constant, tree, c45 or knn)")
 
 
 def _expect_keys(d: dict, keys: set[str], where: str) -> None:

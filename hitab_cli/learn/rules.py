@@ -178,6 +178,7 @@ class Rule:
     clauses: tuple[Clause, ...] = ()
     tests: tuple[tuple[int, bool, float], ...] = ()
     features: tuple[FeatureSpec, ...] = field(default=(), repr=False)
+    float32: bool = field(default=True, repr=False)  # how the tree rounds columns
 
     @property
     def condition(self) -> str:
@@ -192,7 +193,8 @@ class Rule:
         if exact:
             if not self.tests:
                 return True
-            row = _encoder(self.features).encode32(values)
+            enc = _encoder(self.features)
+            row = enc.encode32(values) if self.float32 else enc.encode(values)
             return all((row[c] <= t) == left for c, left, t in self.tests)
         return all(c.holds(values) for c in self.clauses)
 
@@ -257,8 +259,9 @@ class _Printer:
         self.cols = tf.encoder.columns
         # Per internal node: raw values of its feature for the samples reaching it.
         self.probes: dict[int, list[Any]] = {}
+        self.round = _f32 if tf.float32 else float
         for values in samples:
-            row = tf.encoder.encode32(values)
+            row = tf.row(values)
             node = 0
             while tf.feature[node] >= 0:
                 c = tf.feature[node]
@@ -306,6 +309,8 @@ class _Printer:
             return self.probes.get(node, [])
         # No samples: keep the float32 neighbors of the threshold apart.
         t = self.tf.threshold[node]
+        if not self.tf.float32:
+            return [t, math.nextafter(t, math.inf)]
         f32 = _f32(t)
         lo, hi = (f32, _next_f32(f32, True)) if f32 <= t else (_next_f32(f32, False), f32)
         return [lo, hi]
@@ -317,7 +322,7 @@ class _Printer:
         t = self.tf.threshold[node]
         shown = self._shown(node)
         probes = self._probe_values(node)
-        expected = [_f32(_column_value(col, f, v)) <= t for v in probes]
+        expected = [self.round(_column_value(col, f, v)) <= t for v in probes]
         idx = col.feature
         candidates = [format_number(shown, d) for d in range(min_digits, MAX_DIGITS + 1)]
         for text in candidates:
@@ -381,7 +386,7 @@ class _Printer:
             else:
                 clauses.extend(self._arcs(f, i, tests, texts))
         tests = tuple((tf.feature[n], left, tf.threshold[n]) for n, left in path)
-        return Rule([str(c) for c in clauses], target, tuple(clauses), tests, tf.features)
+        return Rule([str(c) for c in clauses], target, tuple(clauses), tests, tf.features, tf.float32)
 
     def _arcs(self, f: FeatureSpec, i: int, tests: list[tuple[int, bool]], texts: dict[int, str]) -> list[Arc]:
         p = f.period

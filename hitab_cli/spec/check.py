@@ -12,16 +12,13 @@ from pathlib import Path
 
 from hitab_cli.errors import SpecError, WorldError
 from hitab_cli.spec import model as m
+from hitab_cli.spec.classifiers import CLASSIFIER_SETTINGS as CLASSIFIERS
+from hitab_cli.spec.classifiers import written_value
 from hitab_cli.spec.diagnostics import Diagnostic, error, warning
 from hitab_cli.spec.index import FeatureInfo, Index, Kind, suggest
 from hitab_cli.spec.parser import parse_text, read_source
 from hitab_cli.spec.units import UNITS, dimension
 
-CLASSIFIERS = {
-    "tree": {"max_depth": int, "min_samples_leaf": int, "min_samples_split": int,
-             "max_leaf_nodes": int, "criterion": str},
-    "knn": {"n_neighbors": int, "weights": str},
-}
 
 
 @dataclass
@@ -763,15 +760,9 @@ def _check_classifier(c: m.ClassifierDecl) -> list[Diagnostic]:
                                      f"{suggest(a.name, allowed)}; settings: "
                                      f"{', '.join(allowed)}", a.span))
             continue
-        want = allowed[a.name]
-        v = a.value
-        if want is int and not (isinstance(v, m.Quantity) and v.value.is_integer()
-                                and v.unit is None and v.value >= 1):
-            out.append(error("E115", f"{a.name} wants a whole number >= 1, got {v}", a.span))
-        elif want is float and not (isinstance(v, m.Quantity) and v.unit is None):
-            out.append(error("E115", f"{a.name} wants a number, got {v}", a.span))
-        elif want is str and not isinstance(v, (m.Ident, m.Text)):
-            out.append(error("E115", f"{a.name} wants a name, got {v}", a.span))
+        _, problem = written_value(c.name, a.name, a.value)
+        if problem:
+            out.append(error("E115", problem, a.span))
     return out
 
 
