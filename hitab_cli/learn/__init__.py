@@ -1,6 +1,7 @@
 """Learning transition functions from demonstration samples, and the behavior library.
 
-Samples (:mod:`samples`) become one classifier per state (:mod:`classifiers`), compiled to
+Samples (:mod:`samples`) become one classifier per state (:mod:`classifiers`; C4.5 as J48
+builds it in :mod:`c45`), compiled to
 plain-Python transition functions (:mod:`compiled`); corrective samples can unlearn noisy
 ones (:mod:`unlearn`); trees read back as rules (:mod:`rules`); finished automata are saved
 as JSON (:mod:`library`). Importing this package, loading a library and deciding import
@@ -9,6 +10,7 @@ neither numpy nor scikit-learn; only fitting a tree does.
 
 from __future__ import annotations
 
+from hitab_cli.learn.c45 import C45Learner
 from hitab_cli.learn.classifiers import (
     CLASSIFIERS,
     KNNLearner,
@@ -18,6 +20,7 @@ from hitab_cli.learn.classifiers import (
     fit_state,
 )
 from hitab_cli.learn.compiled import (
+    C45Transition,
     ConstantTransition,
     KNNTransition,
     TransitionFunction,
@@ -39,6 +42,8 @@ from hitab_cli.learn.samples import Sample, SampleSet, StateCount
 from hitab_cli.learn.unlearn import Culprit, UnlearnReport, unlearn
 
 __all__ = [
+    "C45Learner",
+    "C45Transition",
     "CLASSIFIERS",
     "FORMAT_VERSION",
     "Column",
