@@ -89,7 +89,7 @@ class AutomatonDef:
     states: dict[str, StateDef]
     features: list[FeatureDef]
     rules: dict[str, list[tuple[Predicate, str]]]
-    classifier: str = "tree"
+    classifier: str = DEFAULT_CLASSIFIER
     classifier_settings: dict[str, Any] = field(default_factory=dict)
     learned: dict[str, Any] = field(default_factory=dict)  # state -> TransitionFunction
     _targets: dict[int, tuple[Any, bool]] = field(default_factory=dict, repr=False,

@@ -47,6 +47,10 @@ from hitab_cli.spec.classifiers import with_defaults
 SMALL = 1e-6
 _LOG2 = math.log(2.0)
 
+#: Deepest tree c45 grows (its recursion stays within Python's default limit); a deeper one
+#: is an error. Trees from demonstrations are a few levels deep.
+MAX_DEPTH = 200
+
 
 def _gr(a: float, b: float) -> bool:
     return a - b > SMALL
@@ -260,8 +264,10 @@ class _Builder:
     """J48's tree growing and pruning over one training set."""
 
     def __init__(self, attrs: list[Attribute], data: list[list[Any]], y: list[int],
-                 n_classes: int, min_objects: int, cf: float, subtree_raising: bool) -> None:
+                 n_classes: int, min_objects: int, cf: float, subtree_raising: bool,
+                 max_depth: int = MAX_DEPTH) -> None:
         self.attrs, self.data, self.y = attrs, data, y  # data[attr][row]
+        self.max_depth = max_depth
         self.k, self.min_obj, self.cf, self.raising = n_classes, min_objects, cf, subtree_raising
         n = len(y)
         self.multi_val = all(a.nominal and not len(a.values) < 0.3 * n for a in attrs)
@@ -273,12 +279,14 @@ class _Builder:
         return c
 
     # growing
-    def grow(self, rows: list[int]) -> C45Node:
+    def grow(self, rows: list[int], depth: int = 0) -> C45Node:
         split = self.select(rows)
         if split is None:
             return C45Node(self.counts(rows), rows, empty=not rows)
+        if depth >= self.max_depth:
+            raise LearnError(f"c45: the tree would be more than {self.max_depth} levels deep")
         node = C45Node([], rows, split.attr, split.threshold, split.bags)
-        node.children = [self.grow(part) for part in self.split_rows(node, rows)]
+        node.children = [self.grow(part, depth + 1) for part in self.split_rows(node, rows)]
         return node
 
     def branch(self, node: C45Node, row: int) -> int:
@@ -512,10 +520,12 @@ class C45Learner:
     """Fits a J48-equal C4.5 tree; sets `tree_` (the :class:`C45Node` root), `classes_`,
     `attributes_` and `transition_` (compiled)."""
 
-    def __init__(self, features: Sequence[FeatureSpec], settings: Mapping[str, Any] | None = None) -> None:
+    def __init__(self, features: Sequence[FeatureSpec], settings: Mapping[str, Any] | None = None,
+                 max_depth: int = MAX_DEPTH) -> None:
         from hitab_cli.learn.classifiers import check_settings
 
         self.features = tuple(features)
+        self.max_depth = max_depth
         self.settings = with_defaults("c45", check_settings("c45", settings))
 
     def fit(self, samples: Sequence[Sample]) -> "C45Learner":
@@ -532,7 +542,8 @@ class C45Learner:
         y = [index[c] for c in labels]
         s = self.settings
         builder = _Builder(self.attributes_, self.data_, y, len(self.classes_), int(s["min_objects"]),
-                           float32(float(s["confidence"])), bool(s["subtree_raising"]))
+                           float32(float(s["confidence"])), bool(s["subtree_raising"]),
+                           self.max_depth)
         root = builder.grow(list(range(len(y))))
         builder.collapse(root)
         if s["prune"]:

@@ -158,6 +158,13 @@ def test_pessimistic_error_estimate_is_j48s():
     assert float32(0.1) != 0.1 and float32(0.25) == 0.25
 
 
+def test_a_tree_deeper_than_the_limit_is_an_error():
+    samples = grid_samples(2, 200)
+    assert C45Learner(GRID).fit(samples).tree_.size > 3
+    with pytest.raises(LearnError, match="more than 1 levels deep"):
+        C45Learner(GRID, max_depth=1).fit(samples)
+
+
 def test_one_class_and_tiny_sets():
     one = [Sample(0, "S", ("a", 1.0, 0.0), "Walk")]
     assert isinstance(fit_state(one, GRID, "c45"), ConstantTransition)
