@@ -4,7 +4,10 @@ Run: ``python benchmarks/bench_learn.py``. Prints (a) the time to build every tr
 function of a 4-state automaton from 60 samples (target: under 50 ms), and (b) per decision
 on one row, measured in the same run: the generated ``decide`` (target: at least 100x faster
 than scikit-learn), the reference node walk ``decide_reference``, ``decide_many`` per row
-and scikit-learn's ``predict``; for the box-pushing tree and for a bigger noisy tree.
+and scikit-learn's ``predict``; for the box-pushing tree and for a bigger noisy tree; and
+(c) the same for ``c45`` trees fitted on the same samples: its generated ``decide`` against
+scikit-learn's ``predict`` of the CART tree and against the generated CART ``decide``, and
+the fitting times of both.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ import random
 import statistics
 import time
 
+from hitab_cli.learn.c45 import C45Learner
 from hitab_cli.learn.classifiers import TreeLearner, build_transitions
 from hitab_cli.learn.features import Encoder, FeatureSpec
 from hitab_cli.learn.samples import SampleSet
@@ -84,6 +88,9 @@ def main() -> None:
     noisy = [s.__class__(s.id, s.state, s.features, rng.choice(STATES) if rng.random() < 0.3 else s.next_state)
              for s in big]
     bench_tree("noisy, 400 samples", TreeLearner(FEATURES).fit(noisy), row)
+    print("(c) c45 (C4.5 as J48) on the same samples, one decision:")
+    bench_c45("box pushing", samples, row)
+    bench_c45("noisy, 400 samples", noisy, row, {"prune": False})
 
 
 def bench_tree(name: str, learner: TreeLearner, row: tuple) -> None:
@@ -104,6 +111,28 @@ def bench_tree(name: str, learner: TreeLearner, row: tuple) -> None:
     print(f"      decide_many / row  {many * 1e6:7.3f} us   ({predict / many:5.0f}x sklearn)")
     print(f"      reference decide   {reference * 1e6:7.3f} us   ({predict / reference:5.0f}x sklearn)")
     print(f"      sklearn predict    {predict * 1e6:7.1f} us")
+
+
+def bench_c45(name: str, samples, row: tuple, settings=None) -> None:
+    """Print the generated c45 decide against sklearn's predict and the generated CART decide."""
+    import numpy as np
+
+    fit_c45 = timeit(lambda: C45Learner(FEATURES, settings).fit(samples), repeat=5, number=3)
+    fit_cart = timeit(lambda: TreeLearner(FEATURES).fit(samples), repeat=5, number=3)
+    c45 = C45Learner(FEATURES, settings).fit(samples).transition_
+    cart = TreeLearner(FEATURES).fit(samples)
+    X = np.asarray([Encoder(FEATURES).encode(row)], dtype=np.float32)
+    assert c45.decide(row) == c45.decide_reference(row)
+    generated = timeit(lambda: c45.decide(row), repeat=7, number=50000)
+    reference = timeit(lambda: c45.decide_reference(row), repeat=7, number=20000)
+    tree = timeit(lambda: cart.transition_.decide(row), repeat=7, number=50000)
+    predict = timeit(lambda: cart.estimator_.predict(X), repeat=7, number=300)
+    print(f"    {name!r}: c45 {c45.n_leaves} leaves, CART {cart.transition_.n_leaves} leaves"
+          f"{' (c45 unpruned)' if settings else ''}:")
+    print(f"      c45 generated decide {generated * 1e6:7.3f} us   ({predict / generated:5.0f}x sklearn "
+          f"predict, {tree / generated:4.2f}x generated CART decide {tree * 1e6:.3f} us, "
+          f"{reference / generated:4.1f}x its node walk)")
+    print(f"      fit: c45 {fit_c45 * 1e3:.1f} ms, CART {fit_cart * 1e3:.1f} ms")
 
 
 if __name__ == "__main__":
