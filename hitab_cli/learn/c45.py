@@ -90,11 +90,11 @@ def _max_class(counts: Sequence[float]) -> int:
 
 
 def _incorrect(counts: Sequence[float]) -> float:
-    return sum_(counts) - counts[_max_class(counts)]
+    return _sum(counts) - counts[_max_class(counts)]
 
 
-def sum_(xs: Sequence[float]) -> float:
-    """Left-to-right sum, as Java adds."""
+def _sum(xs: Sequence[float]) -> float:
+    """Left-to-right sum, as Java adds (newer Pythons' ``sum`` compensates)."""
     t = 0.0
     for x in xs:
         t += x
@@ -240,7 +240,7 @@ class C45Node:
         """Class counts of all the node's samples."""
         if self.is_leaf:
             return list(self.counts)
-        return [sum_([b[k] for b in self.bags]) for k in range(len(self.bags[0]))]
+        return [_sum([b[k] for b in self.bags]) for k in range(len(self.bags[0]))]
 
     @property
     def n_leaves(self) -> int:
@@ -304,7 +304,7 @@ class _Builder:
     def select(self, rows: list[int]) -> _Split | None:
         """J48's ``C45ModelSelection.selectModel``: the split to make, or None for a leaf."""
         counts = self.counts(rows)
-        total = sum_(counts)
+        total = _sum(counts)
         if _sm(total, 2 * self.min_obj) or _eq(total, counts[_max_class(counts)]):
             return None
         models: list[_Split | None] = []
@@ -343,7 +343,7 @@ class _Builder:
         col = self.data[attr]
         for r in rows:
             bags[col[r]][self.y[r]] += 1.0
-        if sum(1 for b in bags if _gr_or_eq(sum_(b), self.min_obj)) < 2:
+        if sum(1 for b in bags if _gr_or_eq(_sum(b), self.min_obj)) < 2:
             return None
         gain = _info_gain(bags, total, _old_ent(bags))
         return _Split(attr, bags, gain, _gain_ratio(bags, total, gain))
@@ -389,7 +389,7 @@ class _Builder:
 
     # pruning
     def estimated(self, counts: Sequence[float]) -> float:
-        total = sum_(counts)
+        total = _sum(counts)
         if _eq(total, 0):
             return 0.0
         wrong = _incorrect(counts)
@@ -398,18 +398,18 @@ class _Builder:
     def tree_errors(self, node: C45Node) -> float:
         if node.is_leaf:
             return self.estimated(node.counts)
-        return sum_([self.tree_errors(c) for c in node.children])
+        return _sum([self.tree_errors(c) for c in node.children])
 
     def branch_errors(self, node: C45Node, rows: list[int]) -> float:
         if node.is_leaf:
             return self.estimated(self.counts(rows))
         parts = self.split_rows(node, rows)
-        return sum_([self.branch_errors(c, p) for c, p in zip(node.children, parts)])
+        return _sum([self.branch_errors(c, p) for c, p in zip(node.children, parts)])
 
     def training_errors(self, node: C45Node) -> float:
         if node.is_leaf:
             return _incorrect(node.counts)
-        return sum_([self.training_errors(c) for c in node.children])
+        return _sum([self.training_errors(c) for c in node.children])
 
     def collapse(self, node: C45Node) -> None:
         if node.is_leaf:
@@ -465,7 +465,7 @@ def _make_leaf(node: C45Node) -> None:
 def _max_bag(bags: Sequence[Sequence[float]]) -> int:
     best, idx = 0.0, -1
     for i, b in enumerate(bags):
-        t = sum_(b)
+        t = _sum(b)
         if _gr_or_eq(t, best):
             best, idx = t, i
     return idx
@@ -473,11 +473,11 @@ def _max_bag(bags: Sequence[Sequence[float]]) -> int:
 
 def _old_ent(bags: Sequence[Sequence[float]]) -> float:
     k = len(bags[0])
-    per_class = [sum_([b[j] for b in bags]) for j in range(k)]
+    per_class = [_sum([b[j] for b in bags]) for j in range(k)]
     acc = 0.0
     for c in per_class:
         acc += _log_func(c)
-    return _log_func(sum_(per_class)) - acc
+    return _log_func(_sum(per_class)) - acc
 
 
 def _new_ent(bags: Sequence[Sequence[float]]) -> float:
@@ -485,7 +485,7 @@ def _new_ent(bags: Sequence[Sequence[float]]) -> float:
     for b in bags:
         for c in b:
             acc += _log_func(c)
-        acc -= _log_func(sum_(b))
+        acc -= _log_func(_sum(b))
     return -acc
 
 
@@ -498,7 +498,7 @@ def _gain_ratio(bags: Sequence[Sequence[float]], total: float, gain: float) -> f
     split_ent = 0.0
     if _gr(total, 0):
         for b in bags:
-            split_ent -= _ln_func(sum_(b))
+            split_ent -= _ln_func(_sum(b))
         split_ent += _ln_func(total)
     split_ent /= _LOG2
     if _eq(split_ent, 0):
@@ -511,7 +511,7 @@ def _gain_ratio(bags: Sequence[Sequence[float]], total: float, gain: float) -> f
 
 def leaf_class(node: C45Node, parent: C45Node | None) -> int:
     """The class a leaf decides: its majority, or its parent's when it has no samples."""
-    if sum_(node.counts) > 0 or parent is None:
+    if _sum(node.counts) > 0 or parent is None:
         return _max_class(node.counts)
     return _max_class(parent.total_counts())
 

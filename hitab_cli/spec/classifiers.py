@@ -151,10 +151,13 @@ def written_value(classifier: str, name: str, value: m.Value) -> tuple[Any, str 
             return py, f"{name} wants a number without a unit, got {value}"
     elif isinstance(value, (m.Ident, m.Text)):
         py = value.name if isinstance(value, m.Ident) else value.value
-        if CLASSIFIER_SETTINGS[classifier][name].kind is SettingKind.FLAG and py in ("true", "false"):
-            py = py == "true"
     else:
         return None, f"{name} wants a single value, got {value}"
+    setting = CLASSIFIER_SETTINGS.get(classifier, {}).get(name)
+    if setting is None:
+        return py, f"{classifier} has no setting {name}"
+    if setting.kind is SettingKind.FLAG and py in ("true", "false"):
+        py = py == "true"
     return py, setting_problem(classifier, name, py)
 
 
