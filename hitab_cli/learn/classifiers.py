@@ -29,7 +29,12 @@ from hitab_cli.learn.compiled import (
 )
 from hitab_cli.learn.features import DistanceScaler, Encoder, FeatureSpec
 from hitab_cli.learn.samples import Sample, SampleSet
-from hitab_cli.spec.classifiers import CLASSIFIER_SETTINGS, CLASSIFIERS, settings_problems
+from hitab_cli.spec.classifiers import (
+    CLASSIFIER_SETTINGS,
+    CLASSIFIERS,
+    settings_problems,
+    with_defaults,
+)
 
 #: Settings of each classifier: :data:`hitab_cli.spec.classifiers.CLASSIFIER_SETTINGS`, the
 #: table the spec checker reads too.
@@ -227,4 +232,31 @@ def build_transitions(
     for state in states:
         if state in per_state and state not in out:
             out[state] = fit_state(per_state[state], features, classifier, settings, random_state)
+    return out
+
+
+def single_leaf_notes(
+    samples: SampleSet,
+    transitions: Mapping[str, TransitionFunction],
+    classifier: str,
+    settings: Mapping[str, Any] | None = None,
+) -> list[str]:
+    """Say where samples disagree but the learned function always picks one next state.
+
+    C4.5 with J48's defaults does not split fewer than ``2 * min_objects`` samples, so a
+    short demonstration can teach a state nothing; this names such states (any classifier).
+    """
+    out = []
+    for state, tf in transitions.items():
+        own = samples.active_for(state)
+        targets = sorted({s.next_state for s in own})
+        if len(targets) < 2 or not isinstance(tf, ConstantTransition):
+            continue
+        why = ""
+        if classifier == "c45":
+            m = int(with_defaults("c45", dict(settings or {}))["min_objects"])
+            why = (f"; c45 splits a state only with {2 * m} samples or more and {m} on each "
+                   f"side (demonstrate more, or set c45(min_objects = 1))")
+        out.append(f"{state}: its {len(own)} samples go to {', '.join(targets)}, but "
+                   f"{classifier} learned to always go to {tf.target}{why}")
     return out

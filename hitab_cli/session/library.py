@@ -61,6 +61,13 @@ class Demonstration:
         self.adef.learned = dict(self.transitions)
         return self.transitions
 
+    def single_leaf_notes(self) -> list[str]:
+        """States whose samples disagree but whose learned function always picks one."""
+        from hitab_cli.learn.classifiers import single_leaf_notes
+
+        return single_leaf_notes(self.samples, self.transitions, self.adef.classifier,
+                                 self.adef.classifier_settings)
+
     def unlearn(self):
         """Use the last correction to delete the samples that caused the error, if noise."""
         from hitab_cli.learn.unlearn import unlearn

@@ -363,8 +363,9 @@ class Teleop:
         self.trainer.set_mode(mode)
         if mode == "test":
             built = ", ".join(self.trainer.demo.transitions) or "none"
+            notes = "".join(f"\nnote: {n}" for n in self.trainer.demo.single_leaf_notes())
             return Reply(f"testing: transition functions built for {built}; the automaton "
-                         f"now runs on its own")
+                         f"now runs on its own{notes}")
         return Reply("training: the automaton moves only when you switch it")
 
     def _advance(self, n: int, until=None, what: str = "") -> Reply:

@@ -11,7 +11,7 @@ import pytest
 
 from hitab_cli.errors import LearnError
 from hitab_cli.learn.c45 import C45Learner, C45Node, add_errors, attributes, float32, normal_inverse
-from hitab_cli.learn.classifiers import build_transitions, fit_state
+from hitab_cli.learn.classifiers import build_transitions, fit_state, single_leaf_notes
 from hitab_cli.learn.compiled import C45Transition, ConstantTransition, transition_from_data
 from hitab_cli.learn.features import Encoder, FeatureSpec
 from hitab_cli.learn.library import Library, LibraryEntry
@@ -214,3 +214,15 @@ def test_rules_of_c45_decide_as_the_tree(seed):
     assert all(printed(r) == exact(r) == tf.decide(r) for r in rows)
     assert all(first_match(rules, s.features) == tf.decide(s.features) for s in samples)
     assert any("Mode ==" in str(r) or "Mode in" in str(r) or "Mode !=" in str(r) for r in rules)
+
+
+def test_states_that_learned_one_leaf_despite_disagreeing_samples_are_named():
+    two = [Sample(0, "Walk", ("a", 1.0, 0.0), "Walk"), Sample(1, "Walk", ("b", 2.0, 0.0), "Turn"),
+           Sample(2, "Turn", ("b", 2.0, 0.0), "Turn")]
+    ss = SampleSet(two)
+    tfs = build_transitions(ss, GRID, ["Walk", "Turn"], "c45")
+    (note,) = single_leaf_notes(ss, tfs, "c45")
+    assert note.startswith("Walk: its 2 samples go to Turn, Walk, but c45 learned to always go")
+    assert "c45(min_objects = 1)" in note
+    tfs = build_transitions(ss, GRID, ["Walk", "Turn"], "c45", {"min_objects": 1})
+    assert single_leaf_notes(ss, tfs, "c45", {"min_objects": 1}) == []

@@ -128,3 +128,12 @@ def test_explain_of_c45_pasted_back_decides_like_the_learned_trees(tmp_path):
                 assert inst.decide(values) == tf.decide(values), (state, values)
                 checked += 1
     assert checked >= 2000
+
+
+def test_c45_says_when_too_few_samples_teach_a_state_nothing(tmp_path):
+    spec = spec_with(tmp_path, "classifier c45")
+    stdin = FLOCKBOT_INIT.split("reset")[0]
+    r = hitab("train", str(spec), "--automaton", "FlockbotInit", cwd=tmp_path, stdin=stdin)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert ("note: ForwardFast: its 2 samples go to Done, ForwardFast, but c45 learned to "
+            "always go to Done; c45 splits a state only with 4 samples or more") in r.stdout
