@@ -8,7 +8,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from hitab_cli.errors import LearnError
-from hitab_cli.session.setup import bottom_up
 from hitab_cli.spec.index import Index
 
 
@@ -86,6 +85,47 @@ def untrained_children(index: Index, library, roots: list[str]) -> list[Untraine
     return out
 
 
+def bottom_up(index: Index) -> list[str]:
+    """Automata in training order: every automaton after the ones it uses as states."""
+    order: list[str] = []
+    seen: set[str] = set()
+
+    def visit(name: str) -> None:
+        if name in seen:
+            return
+        seen.add(name)
+        auto = index.automata[name]
+        for s in auto.states:
+            if s.behavior.name in index.automata and index.automata[s.behavior.name].agent == auto.agent:
+                visit(s.behavior.name)
+        kind = index.kinds.get(auto.agent)
+        if kind is not None and kind.is_controller:
+            for j in kind.behaviors.values():
+                for a in getattr(j, "assignments", ()):
+                    if a.behavior.name in index.automata:
+                        visit(a.behavior.name)
+        order.append(name)
+
+    # used files first: shared robot kinds and their automata sit lowest
+    for f in reversed(index.files):
+        for auto in f.automata:
+            if index.automata.get(auto.name) is auto:
+                visit(auto.name)
+    return order
+
+
+def next_to_train(index: Index, library) -> str | None:
+    """The lowest automaton with no transitions, first among those the team runs and their
+    children (so a spec reusing a file of shared automata trains its own task), then any."""
+    tops = list(dict.fromkeys(n for _, n in team_automata(index)))
+    needed = set(tops) | {u.name for u in untrained_children(index, library, tops)}
+    order = bottom_up(index)
+    for name in [n for n in order if n in needed] + order:
+        if not has_transitions(index, library, name):
+            return name
+    return None
+
+
 def team_automata(index: Index) -> list[tuple[str, str]]:
     """(member, automaton) for every automaton a team member's `runs` starts, in team order."""
     out: list[tuple[str, str]] = []
@@ -115,12 +155,11 @@ def check_run_library(index: Index, library, spec: str,
         elif not library.names():
             where = f"the library {library_path or library.path} is empty"
         else:
-            where = f"the library {library_path or library.path} has no entry for some"
+            where = f"the library {library_path or library.path} lacks them"
         lines = [f"  {train_command(spec, u.name, library_path)}   # {u.used_by}"
                  for u in missing]
-        raise LearnError(f"{where}, and the team runs automata with no transitions "
-                         f"(neither trained nor hand-written): "
-                         f"{', '.join(u.name for u in missing)}. Train them (in this order), "
-                         f"then run with --library DIR (hitab train saves to library/ unless "
-                         f"told):\n" + "\n".join(lines))
+        raise LearnError(f"the team runs automata with no transitions (neither trained nor "
+                         f"hand-written): {', '.join(u.name for u in missing)}; {where}. "
+                         f"Train them (in this order), then run with --library DIR (hitab "
+                         f"train saves to library/ unless told):\n" + "\n".join(lines))
     return below

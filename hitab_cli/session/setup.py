@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from hitab_cli.errors import LogError, SessionError
+from hitab_cli.session.coverage import next_to_train
 from hitab_cli.session.episodes import Setup, make_team_world, prepare
 from hitab_cli.session.log import LOG_FORMAT, LogContents, LogWriter, spec_identity
 from hitab_cli.session.teleop import Teleop
@@ -14,46 +15,17 @@ from hitab_cli.session.trainer import Trainer, check_bindings
 from hitab_cli.spec.index import Index, suggest
 
 
-def bottom_up(index: Index) -> list[str]:
-    """Automata in training order: every automaton after the ones it uses as states."""
-    order: list[str] = []
-    seen: set[str] = set()
-
-    def visit(name: str) -> None:
-        if name in seen:
-            return
-        seen.add(name)
-        auto = index.automata[name]
-        for s in auto.states:
-            if s.behavior.name in index.automata and index.automata[s.behavior.name].agent == auto.agent:
-                visit(s.behavior.name)
-        kind = index.kinds.get(auto.agent)
-        if kind is not None and kind.is_controller:
-            for j in kind.behaviors.values():
-                for a in getattr(j, "assignments", ()):
-                    if a.behavior.name in index.automata:
-                        visit(a.behavior.name)
-        order.append(name)
-
-    # used files first: shared robot kinds and their automata sit lowest
-    for f in reversed(index.files):
-        for auto in f.automata:
-            if index.automata.get(auto.name) is auto:
-                visit(auto.name)
-    return order
-
-
 def choose_automaton(index: Index, library, automaton: str | None) -> str:
-    """The named automaton, or the lowest one still to train (not in the library, no rules)."""
+    """The named automaton, or the lowest one still to train (not in the library, no rules):
+    first among those the team runs (and their children), then any other."""
     if automaton is not None:
         if automaton not in index.automata:
             raise SessionError(f"the spec has no automaton {automaton!r}"
                                f"{suggest(automaton, index.automata)}")
         return automaton
-    have = set(library.names()) if library is not None else set()
-    for name in bottom_up(index):
-        if name not in have and not index.automata[name].transitions:
-            return name
+    name = next_to_train(index, library)
+    if name is not None:
+        return name
     raise SessionError("every automaton of the spec is trained or hand-written; name one "
                        "with --automaton to revise it")
 

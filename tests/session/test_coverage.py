@@ -11,8 +11,8 @@ import pytest
 
 from hitab_cli.errors import LearnError
 from hitab_cli.learn.library import Library
-from hitab_cli.session.coverage import (check_run_library, team_automata, train_command,
-                                        untrained_children)
+from hitab_cli.session.coverage import (check_run_library, next_to_train, team_automata,
+                                        train_command, untrained_children)
 from hitab_cli.spec.check import load_checked
 from tests.test_cli_check import hitab_command
 
@@ -68,7 +68,7 @@ def test_a_library_with_the_children_leaves_nothing_to_warn_about(tmp_path):
     assert untrained_children(index, lib, ["GroupMain"]) == []
     with pytest.raises(LearnError) as err:
         check_run_library(index, lib, "c.hitab", "lib")
-    assert "has no entry for some" in str(err.value)
+    assert "lacks them" in str(err.value)
     assert str(err.value).count("hitab train c.hitab") == 1
     assert "hitab train c.hitab -a GroupMain --library lib" in str(err.value)
 
@@ -111,3 +111,36 @@ def test_run_and_train_warn_about_untrained_children(tmp_path):
     quiet = hitab("train", str(SPECS / "boxpush_controller.hitab"), "-a", "FlockbotInit",
                   "--library", "empty", "--log", "f.jsonl", cwd=tmp_path, stdin="quit\n")
     assert quiet.returncode == 0 and "warning:" not in quiet.stderr
+
+
+OWN_TASK = """\
+use "{robots}"
+world boxpush {{ seed = 1 }}
+automaton BumpStop for Flockbot {{
+  features BumpPressed
+  states ForwardFast, Done
+}}
+team {{
+  robot left: Flockbot at left runs BumpStop
+  robot right: Flockbot at right
+  robot pioneer: Pioneer at middle
+}}
+"""
+
+
+def test_train_without_automaton_picks_what_the_team_runs_before_a_used_file_s_automata(
+        tmp_path):
+    # the used file's FlockbotInit comes first bottom-up, but the team runs only BumpStop
+    spec = tmp_path / "own.hitab"
+    spec.write_text(OWN_TASK.format(robots=SPECS / "boxpush_robots.hitab"), encoding="utf-8")
+    index = load_checked(spec)
+    assert next_to_train(index, None) == "BumpStop"
+    r = hitab("train", str(spec), "--library", str(tmp_path / "lib"), cwd=tmp_path,
+              stdin="quit\n")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("training BumpStop on left"), r.stdout
+    # once the team's automata are trained, the rest of the spec still comes next
+    lib = Library(tmp_path / "lib")
+    lib.path.mkdir()
+    (lib.path / "BumpStop.json").write_text("{}", encoding="utf-8")
+    assert next_to_train(load_checked(spec), lib) not in (None, "BumpStop")
