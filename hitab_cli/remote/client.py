@@ -106,22 +106,8 @@ class RemoteWorld(World):
         self._sock = sock
         self._lines = LineReader(MAX_LINE)
         hello = self._read_hello(sock)
-        self.hello = hello
         self._lines.max_line = max(MAX_LINE, int(hello.get("max_line") or MAX_LINE))
-        self.world_name = str(hello.get("world", "remote"))
-        self.catalog = catalog_from_hello(hello)
-        self.params = dict(hello.get("params") or {})
-        self.agents = [AgentSlot(a["id"], a["kind"], a.get("at"))
-                       for a in hello.get("agents") or [] if isinstance(a, dict)]
-        self._kinds = {a.id: a.kind for a in self.agents}
-        self.control_rate = float(hello.get("control_rate") or 10.0)
-        self._control_dt = 1.0 / self.control_rate
-        self.speed = float(hello.get("speed") or 1.0)
-        self.client_timeout = float(hello.get("client_timeout") or 1.0)
-        self.client_id = hello.get("client")
-        self._obs = {"episode": int(hello.get("episode", 1)), "tick": int(hello.get("tick", 0)),
-                     "time": float(hello.get("time", 0.0)), "finished": False, "agents": {}}
-        self.seed = int(hello.get("seed", 0) or 0)
+        self._describe(hello)
         sock.settimeout(max(self.timeout, 1.0))   # a send to a hung world fails, never hangs
         self._reader = threading.Thread(target=self._read_loop, args=(sock,), daemon=True,
                                         name=f"hitab-remote-{self.port}")
@@ -136,18 +122,39 @@ class RemoteWorld(World):
                                             name=f"hitab-remote-ping-{self.port}")
             self._pinger.start()
 
+    def _describe(self, hello: dict) -> None:
+        """What the world's `hello` says of it (a world with a token says it after auth)."""
+        self.hello = hello
+        self.world_name = str(hello.get("world", "remote"))
+        self.catalog = catalog_from_hello(hello)
+        self.params = dict(hello.get("params") or {})
+        self.agents = [AgentSlot(a["id"], a["kind"], a.get("at"))
+                       for a in hello.get("agents") or [] if isinstance(a, dict)]
+        self._kinds = {a.id: a.kind for a in self.agents}
+        self.control_rate = float(hello.get("control_rate") or 10.0)
+        self._control_dt = 1.0 / self.control_rate
+        self.speed = float(hello.get("speed") or 1.0)
+        self.client_timeout = float(hello.get("client_timeout") or 1.0)
+        self.client_id = hello.get("client")
+        self._obs = {"episode": int(hello.get("episode", 1)), "tick": int(hello.get("tick", 0)),
+                     "time": float(hello.get("time", 0.0)), "finished": False, "agents": {}}
+        self.seed = int(hello.get("seed", 0) or 0)
+
     def _join(self) -> None:
         """Authenticate, claim and subscribe on a fresh connection."""
         if self.hello.get("auth") == "token" and not self.token:
             raise RemoteError(f"the world at {self.url} wants a token: pass --token",
                               "unauthorized")
         try:
-            self._request("auth", token=self.token, version=VERSION, client=self.client_name)
+            ack = self._request("auth", token=self.token, version=VERSION,
+                                client=self.client_name)
         except RemoteError as exc:
             if exc.code == "bad_token":
                 raise RemoteError(f"the world at {self.url} refused the token", exc.code) \
                     from None
             raise
+        if isinstance(ack.get("hello"), dict):
+            self._describe(ack["hello"])
         self._claim(self.claimed)
         subs = list(self._subs.values())
         if subs:
@@ -224,6 +231,10 @@ class RemoteWorld(World):
                     self._close_socket()
                     raise WorldGone(f"the world at {self.url} does not speak {PROTOCOL}: "
                                     f"{item[:60]!r}") from None
+                if msg.get("type") == "error":      # busy: too many connections
+                    self._close_socket()
+                    raise WorldGone(f"the world at {self.url} refused the connection: "
+                                    f"{msg.get('message')}")
                 if msg.get("type") != "hello":
                     continue
                 if msg.get("protocol") != PROTOCOL:
@@ -291,7 +302,7 @@ class RemoteWorld(World):
                 code = msg.get("code")
                 if code in _SOFT:
                     self.stats["stale"] += 1
-                elif code == "timeout":
+                elif code in ("timeout", "released"):
                     self.stats["timeouts"] += 1
                     self.warnings.append(str(msg.get("message")))
                 else:

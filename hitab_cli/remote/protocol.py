@@ -44,6 +44,10 @@ ERROR_CODES = {
     "world_error": "the world refused",
     "timeout": "silent past the time-out: the client's agents were stopped",
     "overloaded": "the client does not read what the world sends",
+    "busy": "the world serves as many connections as it can; it closes this one",
+    "too_many": "more subscriptions than a client may hold",
+    "auth_timeout": "no successful auth within the deadline; the world closes the connection",
+    "released": "silent past the claim time-out: another client claimed these agents",
 }
 
 
@@ -113,6 +117,8 @@ def decode(line: bytes | str) -> dict[str, Any]:
         msg = json.loads(text, parse_constant=_no_constant)
     except ValueError as exc:
         raise ProtocolError("bad_json", f"the line is not JSON: {exc}") from None
+    except RecursionError:
+        raise ProtocolError("bad_json", "the line is nested too deeply to read") from None
     if not isinstance(msg, dict):
         raise ProtocolError("bad_message", f"a message is a JSON object, got a "
                             f"{type(msg).__name__}")

@@ -10,6 +10,7 @@ its robots are stopped. The world is touched only from that thread.
 
 from __future__ import annotations
 
+import errno
 import hmac
 import math
 import selectors
@@ -21,6 +22,7 @@ from collections import deque
 from typing import Any, Callable
 
 from hitab_cli.errors import WorldError
+from hitab_cli.remote.connection import ACCEPT_BACKOFF, Client, Limits
 from hitab_cli.remote.protocol import (MAX_LINE, PROTOCOL, VERSION, LineReader, ProtocolError,
                                        check_request, decode, encode, error, format_url,
                                        is_loopback, jsonable, kinds_data, request_id)
@@ -30,6 +32,8 @@ OUT_MAX = 8 * 1024 * 1024    # more unsent than this: the client is not reading;
 INBOX_MAX = 64               # lines read ahead per client before reading pauses
 LINES_PER_TURN = 32          # requests handled per client per loop turn
 RECV_SIZE = 65536
+CHECK_EVERY = 0.05           # wall seconds between checks of the deadlines
+OUT_OF_FILES = {errno.EMFILE, errno.ENFILE, errno.ENOBUFS, errno.ENOMEM}
 
 
 def _clean_value(value: Any) -> tuple[Any, str | None]:
@@ -51,42 +55,15 @@ def _clean_value(value: Any) -> tuple[Any, str | None]:
     return jsonable(value), None
 
 
-class _Client:
-    """One connection and what it holds: claims, subscriptions, queues, the fail-safe state."""
-
-    def __init__(self, sock: socket.socket, cid: str, addr: Any, max_line: int, authed: bool,
-                 clock: float) -> None:
-        self.sock = sock
-        self.cid = cid
-        self.addr = addr
-        self.name = ""
-        self.reader = LineReader(max_line)
-        self.inbox: deque = deque()
-        self.out = bytearray()
-        self.pending_tick: bytes | None = None
-        self.authed = authed
-        self.claims: dict[str, None] = {}
-        self.subs: dict[str, dict[str, tuple[str, tuple]]] = {}
-        self.last_heard = clock
-        self.stopped = False
-        self.closing = False
-        self.eof = False
-        self.mask = 0
-        self.act_tick: tuple[int, int] | None = None   # (episode, tick) its last act answered
-        self.act_time = 0.0
-
-    @property
-    def label(self) -> str:
-        return f"{self.cid} ({self.name})" if self.name else self.cid
-
-
 class WorldServer:
     """Serves `world` (a `hitab_cli.worlds.base.World`, already reset) to protocol clients.
 
     `speed` scales the clock (control ticks at `control_rate * speed` per wall second);
     `client_timeout` is the fail-safe, in seconds of world time; `stale_ticks` how old an
     observation an `act` may answer (default: half a second of world time, at least 2 ticks).
-    Binding anything but loopback needs a `token`. `start()` runs it in a background thread;
+    Binding anything but loopback needs a `token`. `limits` (or the keywords `max_clients`,
+    `max_subscriptions`, `rate`, `auth_timeout`, `claim_timeout`) bound what clients may do
+    (see `connection.Limits`). `start()` runs it in a background thread;
     `stop()` ends it; `url` is its address once started. `on_tick(server)` is called in the
     server's thread after every tick, `on_stop(server)` once when it stops.
     """
@@ -96,7 +73,13 @@ class WorldServer:
                  stale_ticks: int | None = None, name: str | None = None,
                  seed: int | None = None, max_line: int = MAX_LINE, allow_reset: bool = True,
                  on_tick: Callable[["WorldServer"], None] | None = None,
-                 on_stop: Callable[["WorldServer"], None] | None = None) -> None:
+                 on_stop: Callable[["WorldServer"], None] | None = None,
+                 limits: Limits | None = None, **limit_values: Any) -> None:
+        unknown = set(limit_values) - set(Limits.__dataclass_fields__)
+        if unknown:
+            raise TypeError(f"WorldServer got unexpected keyword(s) {sorted(unknown)}")
+        given = {k: v for k, v in limit_values.items() if v is not None}
+        self.limits = Limits(**{**(limits.announced() if limits else {}), **given})
         if token is not None and not str(token):
             raise WorldError("the token must not be empty")
         if not is_loopback(host) and not token:
@@ -132,19 +115,25 @@ class WorldServer:
         self.clock = 0.0          # world seconds served, never reset (the fail-safe's clock)
         self.ticks_served = 0
         self.overruns = 0
+        self.accept_errors = 0     # accepts that failed for want of file descriptors
+        self.refused = 0           # connections told `busy` (over max_clients)
         self.error: str | None = None
         self.latencies: deque = deque(maxlen=200_000)  # wall s from a tick to its last act
         self.last_action: dict[str, tuple[str, str]] = {}   # agent -> (client, action)
         self._agents = [(a.id, a.kind, getattr(a, "at", None)) for a in world.agents]
         self._kinds = {a: k for a, k, _ in self._agents}
-        self._claims: dict[str, _Client] = {}
-        self._clients: dict[socket.socket, _Client] = {}
+        self._claims: dict[str, Client] = {}
+        self._clients: dict[socket.socket, Client] = {}
         self._cache: dict[tuple, tuple[Any, str | None]] = {}
         self._busy: dict[str, bool] = {}
         self._sent_at: dict[tuple[int, int], float] = {}
         self._calls: deque = deque()
-        self._dirty: dict[socket.socket, _Client] = {}
+        self._dirty: dict[socket.socket, Client] = {}
         self._next_id = 1
+        self._turn = 0                 # the client whose requests come first in a loop turn
+        self._listen_at: float | None = None   # when the resting listener listens again
+        self._next_check = 0.0
+        self._rate = self.limits.rate_for(self.control_rate * self.speed)
         self._sel: selectors.BaseSelector | None = None
         self._listener: socket.socket | None = None
         self._wake_r: socket.socket | None = None
@@ -247,7 +236,8 @@ class WorldServer:
         pending = [c.act_time for c in self._clients.values() if c.act_tick is not None]
         return {"ticks": self.ticks_served, "overruns": self.overruns,
                 "clients": len(self._clients), "latencies": list(self.latencies) + pending,
-                "episode": self.episode}
+                "episode": self.episode, "accept_errors": self.accept_errors,
+                "refused": self.refused}
 
     def _wake(self) -> None:
         try:
@@ -262,8 +252,8 @@ class WorldServer:
         next_tick = time.monotonic() + period
         try:
             while not self._stopping:
-                busy = any(c.inbox for c in self._clients.values())
-                wait = 0.0 if busy else max(0.0, next_tick - time.monotonic())
+                now = time.monotonic()
+                wait = max(0.0, min(next_tick - now, self._ready_in(now), CHECK_EVERY))
                 for key, mask in self._sel.select(wait):
                     if key.data == "accept":
                         self._accept()
@@ -279,9 +269,7 @@ class WorldServer:
                             self._read(client)
                         if mask & selectors.EVENT_WRITE and client.sock in self._clients:
                             self._flush(client)
-                for client in list(self._clients.values()):
-                    if client.inbox:
-                        self._handle_lines(client)
+                self._handle_requests(next_tick)
                 self._run_calls()
                 self._flush_dirty()
                 now = time.monotonic()
@@ -291,11 +279,64 @@ class WorldServer:
                     if time.monotonic() - next_tick > period:
                         self.overruns += 1
                         next_tick = time.monotonic() + period
+                if now >= self._next_check:
+                    self._check_deadlines(now)
         except Exception as exc:  # noqa: BLE001 - a broken world ends the service, said once
             self.error = f"{type(exc).__name__}: {exc}"
             self._trace = traceback.format_exc()
         finally:
             self._shutdown()
+
+    def _ready_in(self, now: float) -> float:
+        """Wall seconds until some client's waiting requests may be handled (inf: none wait)."""
+        soonest = math.inf
+        for client in self._clients.values():
+            if client.inbox:
+                if client.bucket.allowance(now) >= 1:
+                    return 0.0
+                soonest = min(soonest, client.bucket.ready_in())
+        return soonest
+
+    def _handle_requests(self, next_tick: float) -> None:
+        """Each client's waiting requests, within its rate, the clients in turn: once a tick
+        is due, the clients after the first one served wait for the next loop turn (so the
+        clock keeps its rate, and every turn still serves someone)."""
+        clients = list(self._clients.values())
+        if not clients:
+            return
+        start = self._turn % len(clients)
+        served = False
+        for i, client in enumerate(clients[start:] + clients[:start]):
+            if client.inbox and client.sock in self._clients:
+                now = time.monotonic()
+                if served and now >= next_tick:
+                    self._turn = start + i
+                    return
+                served = True
+                allowed = min(LINES_PER_TURN, client.bucket.allowance(now))
+                if allowed > 0:
+                    client.bucket.spend(self._handle_lines(client, allowed))
+        self._turn = start + 1
+
+    def _check_deadlines(self, now: float) -> None:
+        """Drop connections past the authentication deadline; wake a resting listener."""
+        self._next_check = now + CHECK_EVERY
+        if self._listen_at is not None and now >= self._listen_at:
+            self._listen_at = None
+            try:
+                self._sel.register(self._listener, selectors.EVENT_READ, "accept")
+            except (KeyError, ValueError, OSError):
+                pass
+        if self.token is None:
+            return
+        deadline = self.limits.auth_timeout
+        for client in list(self._clients.values()):
+            if not client.authed and not client.closing and now - client.connected_wall > deadline:
+                self._send(client, error("auth_timeout", f"no auth within {deadline:g} s: "
+                                         f"closing the connection"))
+                self._send(client, {"type": "bye", "reason": "no auth in time"})
+                client.closing = True
+                self._flush(client)
 
     def _shutdown(self) -> None:
         reason = ("the world is shutting down" if self.error is None
@@ -348,8 +389,13 @@ class WorldServer:
                 sock, addr = self._listener.accept()
             except (BlockingIOError, InterruptedError):
                 return
-            except OSError:
+            except OSError as exc:
+                if exc.errno in OUT_OF_FILES:   # the connection waits in the backlog
+                    self._rest_listener()
                 return
+            if len(self._clients) >= self.limits.max_clients:
+                self._refuse(sock)
+                continue
             sock.setblocking(False)
             try:
                 sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
@@ -357,13 +403,46 @@ class WorldServer:
                 pass
             cid = f"c{self._next_id}"
             self._next_id += 1
-            client = _Client(sock, cid, addr, self.max_line, authed=self.token is None,
-                             clock=self.clock)
+            client = Client(sock, cid, addr, self.max_line, authed=self.token is None,
+                            clock=self.clock, wall=time.monotonic(), rate=self._rate)
             self._clients[sock] = client
             self._interest(client)
-            self._send(client, self._hello(client))
+            self._send(client, self._greeting(client))
 
-    def _hello(self, client: _Client) -> dict[str, Any]:
+    def _rest_listener(self) -> None:
+        """Out of file descriptors: stop listening for ACCEPT_BACKOFF seconds (no spinning)."""
+        self.accept_errors += 1
+        try:
+            self._sel.unregister(self._listener)
+        except (KeyError, ValueError, OSError):
+            pass
+        self._listen_at = time.monotonic() + ACCEPT_BACKOFF
+
+    def _refuse(self, sock: socket.socket) -> None:
+        """One connection too many: say so (if it can be said at once) and close it."""
+        self.refused += 1
+        n = self.limits.max_clients
+        try:
+            sock.setblocking(False)
+            sock.send(encode(error("busy", f"this world serves at most {n} connection"
+                                   f"{'s' if n != 1 else ''} at once; try again later"))
+                      + encode({"type": "bye", "reason": "busy"}))
+        except OSError:
+            pass
+        try:
+            sock.close()
+        except OSError:
+            pass
+
+    def _greeting(self, client: Client) -> dict[str, Any]:
+        """The `hello`: before authentication only what it takes to authenticate."""
+        if not client.authed:
+            return {"type": "hello", "protocol": PROTOCOL, "version": VERSION, "auth": "token",
+                    "client": client.cid, "max_line": self.max_line,
+                    "auth_timeout": self.limits.auth_timeout}
+        return {**self._hello(client), "limits": self.limits.announced()}
+
+    def _hello(self, client: Client) -> dict[str, Any]:
         kinds = list(dict.fromkeys(k for _, k, _ in self._agents))
         params = {}
         for k, v in (getattr(self.world, "params", {}) or {}).items():
@@ -386,7 +465,7 @@ class WorldServer:
         return {"episode": self.episode, "tick": int(self.world.ticks),
                 "time": round(float(self.world.time), 9)}
 
-    def _interest(self, client: _Client) -> None:
+    def _interest(self, client: Client) -> None:
         mask = 0
         if not client.closing and not client.eof and len(client.inbox) < INBOX_MAX \
                 and len(client.out) < OUT_LOW * 4:
@@ -406,7 +485,7 @@ class WorldServer:
             pass
         client.mask = mask
 
-    def _read(self, client: _Client) -> None:
+    def _read(self, client: Client) -> None:
         try:
             data = client.sock.recv(RECV_SIZE)
         except (BlockingIOError, InterruptedError):
@@ -425,12 +504,16 @@ class WorldServer:
             client.inbox.append(item)
         self._interest(client)
 
-    def _handle_lines(self, client: _Client) -> None:
-        for _ in range(LINES_PER_TURN):
+    def _handle_lines(self, client: Client, most: int = LINES_PER_TURN) -> int:
+        """Handle up to `most` of the client's waiting lines; returns how many."""
+        handled = 0
+        for _ in range(most):
             if not client.inbox or client.sock not in self._clients or client.closing:
                 break
             item = client.inbox.popleft()
+            handled += 1
             client.last_heard = self.clock
+            client.heard_wall = time.monotonic()
             client.stopped = False
             if isinstance(item, ProtocolError):
                 self._send(client, item.reply(None))
@@ -446,13 +529,14 @@ class WorldServer:
             if reply is not None:
                 self._send(client, reply)
         if client.sock not in self._clients:
-            return
+            return handled
         if client.eof and not client.inbox:
             self._drop(client, idle=True)
-            return
+            return handled
         self._interest(client)
+        return handled
 
-    def _send(self, client: _Client, msg: dict[str, Any], tick: bool = False) -> None:
+    def _send(self, client: Client, msg: dict[str, Any], tick: bool = False) -> None:
         if client.sock not in self._clients:
             return
         try:
@@ -488,7 +572,7 @@ class WorldServer:
             if client.sock in self._clients:
                 self._flush(client)
 
-    def _flush(self, client: _Client) -> None:
+    def _flush(self, client: Client) -> None:
         while client.out:
             try:
                 n = client.sock.send(client.out)
@@ -506,7 +590,7 @@ class WorldServer:
             return
         self._interest(client)
 
-    def _drop(self, client: _Client, idle: bool) -> None:
+    def _drop(self, client: Client, idle: bool) -> None:
         """Close a connection: its agents are idled and their claims released."""
         if client.sock not in self._clients:
             return
@@ -594,7 +678,7 @@ class WorldServer:
             self._busy[agent] = b
         return b
 
-    def _observe(self, client: _Client) -> dict[str, Any]:
+    def _observe(self, client: Client) -> dict[str, Any]:
         agents: dict[str, Any] = {}
         for agent, _, _ in self._agents:
             if agent not in client.claims and agent not in client.subs:
@@ -612,12 +696,12 @@ class WorldServer:
             agents[agent] = entry
         return agents
 
-    def _observation(self, client: _Client) -> dict[str, Any]:
+    def _observation(self, client: Client) -> dict[str, Any]:
         return {**self._clock_fields(), "finished": self._finished(),
                 "agents": self._observe(client)}
 
     # ------------------------------------------------------------------ requests
-    def _dispatch(self, client: _Client, req: dict[str, Any]) -> dict[str, Any] | None:
+    def _dispatch(self, client: Client, req: dict[str, Any]) -> dict[str, Any] | None:
         kind = req["type"]
         re = req["re"]
         if not client.authed and kind not in ("auth", "ping", "bye"):
@@ -641,9 +725,12 @@ class WorldServer:
                 client.closing = True
                 self._flush(client)
                 return None
+        was = client.authed
         client.authed = True
         if req["client"]:
             client.name = req["client"]
+        if self.token is not None and not was:   # what the first hello kept back
+            return self._ack(re, client=client.cid, hello=self._greeting(client))
         return self._ack(re, client=client.cid)
 
     def _check_agent(self, agent: str) -> str:
@@ -657,16 +744,29 @@ class WorldServer:
         return kind
 
     def _do_claim(self, client, req, re):
+        now = time.monotonic()
+        limit = self.limits.claim_timeout
         for agent in req["agents"]:
             self._check_agent(agent)
             holder = self._claims.get(agent)
-            if holder is not None and holder is not client:
+            if holder is not None and holder is not client and now - holder.heard_wall <= limit:
                 raise ProtocolError("claimed", f"{agent} is held by client {holder.label}: two "
-                                    f"clients never drive the same robot", agent=agent,
+                                    f"clients never drive the same robot (a holder silent for "
+                                    f"{limit:g} s loses it to the next claim)", agent=agent,
                                     holder=holder.label)
+        taken: dict[Client, list[str]] = {}
         for agent in req["agents"]:
+            holder = self._claims.get(agent)
+            if holder is not None and holder is not client:   # silent past the time-out
+                self._idle(agent)
+                del holder.claims[agent]
+                taken.setdefault(holder, []).append(agent)
             self._claims[agent] = client
             client.claims[agent] = None
+        for holder, agents in taken.items():
+            self._send(holder, error("released", f"silent for more than {limit:g} s: "
+                                     f"{', '.join(agents)} claimed by {client.label}",
+                                     agents=agents))
         return self._ack(re, agents=list(client.claims))
 
     def _do_release(self, client, req, re):
@@ -693,6 +793,13 @@ class WorldServer:
         return info
 
     def _do_subscribe(self, client, req, re):
+        limit = self.limits.max_subscriptions
+        new = {(s["agent"], s["key"]) for s in req["sensors"]
+               if s["key"] not in client.subs.get(s["agent"], {})}
+        if client.subscription_count() + len(new) > limit:
+            raise ProtocolError("too_many", f"a client holds at most {limit} subscription keys; "
+                                f"you hold {client.subscription_count()} and asked for "
+                                f"{len(new)} more (unsubscribe some first)")
         checked = []
         for sub in req["sensors"]:
             agent, sensor, args = sub["agent"], sub["sensor"], sub["args"]
