@@ -14,6 +14,8 @@ from typing import List, Optional
 import typer
 
 from hitab_cli import __version__
+from hitab_cli.remote.connection import (AUTH_TIMEOUT, CLAIM_TIMEOUT, MAX_CLIENTS,
+                                         MAX_SUBSCRIPTIONS, RATE)
 
 app = typer.Typer(
     name="hitab",
@@ -733,6 +735,18 @@ def world_cmd(
     render: Optional[Path] = typer.Option(None, "--render",
                                           help="Draw the served world: out.gif, written when "
                                                "it stops."),
+    max_clients: int = typer.Option(MAX_CLIENTS, "--max-clients",
+                                    help="Connections at once; one more is told busy."),
+    max_subscriptions: int = typer.Option(MAX_SUBSCRIPTIONS, "--max-subscriptions",
+                                          help="Subscription keys one client may hold."),
+    rate: float = typer.Option(RATE, "--rate",
+                               help="Messages per second one client may send (at least 16 "
+                                    "per tick of the clock); more are read more slowly."),
+    auth_timeout: float = typer.Option(AUTH_TIMEOUT, "--auth-timeout",
+                                       help="Seconds a client has to present the token."),
+    claim_timeout: float = typer.Option(CLAIM_TIMEOUT, "--claim-timeout",
+                                        help="Seconds of silence after which another client "
+                                             "may take a client's robots."),
 ) -> None:
     """Serve the spec's world over the hitab world protocol until Ctrl-C, so that `train`,
     `run` and `replay --world tcp://HOST:PORT` (several at once) drive its robots."""
@@ -741,10 +755,12 @@ def world_cmd(
     from hitab_cli import console
     from hitab_cli.errors import WorldError
     from hitab_cli.remote.commands import serve
+    from hitab_cli.remote.connection import Limits
 
     _load_spec(spec)
+    limits = Limits(max_clients, max_subscriptions, rate, auth_timeout, claim_timeout)
     server = serve(spec, serve_at, token=token, speed=speed, sets=sets, render=render,
-                   client_timeout=timeout, seed=seed)
+                   client_timeout=timeout, seed=seed, limits=limits)
     robots = ", ".join(f"{a.id} ({a.kind})" for a in server.world.agents)
     console.write(f"serving {server.name} at {server.url} ({robots}; "
                   f"{server.control_rate:g} Hz x {server.speed:g}, seed {server.seed}); "

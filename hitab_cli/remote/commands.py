@@ -56,11 +56,12 @@ class FrameRecorder:
 def serve(spec_path: str | Path, address: str = "127.0.0.1:0", token: str | None = None,
           speed: float = 1.0, sets: dict[str, str] | list[str] | None = None,
           render: str | Path | None = None, client_timeout: float = 1.0,
-          seed: int | None = None) -> WorldServer:
+          seed: int | None = None, limits=None) -> WorldServer:
     """Serve the world of the spec at `spec_path` for its team's robots; returns the server,
     started (its `url` says where). `sets` overrides world parameters (NAME=VALUE strings or a
     dict); `seed` the first episode's seed (default: the world's `seed` parameter); `render`
-    draws the whole service into an animation, written when the server stops."""
+    draws the whole service into an animation, written when the server stops; `limits` (a
+    `connection.Limits`) bounds the clients."""
     from hitab_cli.session.episodes import make_team_world, parse_sets, prepare
     from hitab_cli.spec.check import load_checked
     from hitab_cli.worlds.catalog import catalog, resolve_params
@@ -75,7 +76,7 @@ def serve(spec_path: str | Path, address: str = "127.0.0.1:0", token: str | None
     _, world = make_team_world(setup, first)
     recorder = FrameRecorder(render) if render else None
     server = WorldServer(world, host, port, token=token, speed=speed,
-                         client_timeout=client_timeout, name=setup.world,
+                         client_timeout=client_timeout, name=setup.world, limits=limits,
                          on_tick=recorder.on_tick if recorder else None,
                          on_stop=recorder.on_stop if recorder else None)
     server.seed = first
