@@ -23,7 +23,7 @@ from typing import Any, Callable
 
 from hitab_cli.errors import WorldError
 from hitab_cli.remote.connection import ACCEPT_BACKOFF, Client, Limits
-from hitab_cli.remote.protocol import (MAX_LINE, PROTOCOL, VERSION, LineReader, ProtocolError,
+from hitab_cli.remote.protocol import (MAX_LINE, PROTOCOL, VERSION, ProtocolError,
                                        check_request, decode, encode, error, format_url,
                                        is_loopback, jsonable, kinds_data, request_id)
 

@@ -23,10 +23,16 @@ What the commands mean in real-time mode:
   other sources (single steps from the page while paused) count too. While one of them is
   waiting, later commands *from the same source* wait behind it (so a piped script
   `until BumpPressed == true` then `Done` means what it says); other sources are not held up.
-- While paused, `tick`, `run` and `until` are single steps: they go through `Teleop.execute`
-  like in lock-step mode (logged, the world advances at once) and the clock stays paused.
+- While paused, `tick`, `run` and `until` of at most `MAX_BATCH` ticks are single steps: they
+  go through `Teleop.execute` like in lock-step mode (logged, the world advances at once) and
+  the clock stays paused. A longer one is stepped `MAX_BATCH` ticks per loop turn (so the
+  runner still answers everyone meanwhile) and, like an advance on a running clock, is not
+  logged: the later commands' ticks record it.
 - `quit` ends the session; `finish(source)` queues an end of input (the session ends when the
-  source's earlier commands are done).
+  source's earlier commands are done). A `quit` from the page (source "web") does not wait for
+  the page's own tick/run/until: it cuts it short (the commands queued between still apply).
+- A command that cannot be read is refused with the reason; a bug is refused as an internal
+  error: neither prints a traceback or stops the clock.
 
 The clock: tick k after the clock (re)started is due `k * control_dt / speed` wall seconds
 after it started, so slow turns are caught up and time does not drift; a turn more than
@@ -135,6 +141,7 @@ class _Advance:
     what: str
     start_state: str
     done: int = 0
+    stepped: bool = False   # stepped by the loop even while the clock is paused
 
 
 def jsonable(value: Any) -> Any:
@@ -357,9 +364,19 @@ class RealtimeRunner:
                 due -= 1
                 made += 1
                 self._drain()
+        if self._paused and not self._stopped:
+            self._step_advances()
         self._maybe_frame(now)
         self._publish()
         return self._wait_time()
+
+    def _step_advances(self) -> None:
+        """While paused: up to MAX_BATCH ticks of the long single steps that wait."""
+        made = 0
+        while made < MAX_BATCH and not self._stopped and self._paused and any(
+                a.stepped for a in self._advances.values()):
+            self.trainer.tick()
+            made += 1
 
     def snapshot(self) -> dict[str, Any]:
         """The last published state for viewers (do not modify it)."""
@@ -440,7 +457,7 @@ class RealtimeRunner:
         return max(0, target - self._since_anchor)
 
     def _wait_time(self) -> float:
-        if self._stopped:
+        if self._stopped or self._paused and any(a.stepped for a in self._advances.values()):
             return 0.0
         wait = 0.25
         now = self._clock()
@@ -466,11 +483,20 @@ class RealtimeRunner:
                 p = self._inbox.get_nowait()
             except queue.Empty:
                 break
+            if p.source == "web" and p.line.strip() == "quit" and p.source in self._advances:
+                self._cut_short(p.source)
             if p.source in self._advances or self._blocked.get(p.source):
                 self._blocked.setdefault(p.source, deque()).append(p)
             else:
                 self._handle(p)
         self._unblock()
+
+    def _cut_short(self, source: str) -> None:
+        """End `source`'s waiting tick/run/until now (a quit from the page does not wait)."""
+        adv = self._advances.pop(source)
+        reply = self._advance_reply(adv, False)
+        reply.message += f"; cut short by quit after {adv.done} of {adv.n} ticks"
+        self._resolve(adv.pending, self._result(adv.pending, reply))
 
     def _unblock(self) -> None:
         for source in list(self._blocked):
@@ -492,12 +518,15 @@ class RealtimeRunner:
             head = words[0] if words and not text.startswith("#") else ""
             if head in RUNNER_COMMANDS:
                 reply = self._control(head, words[1:])
-            elif head in ADVANCES and not self._paused:
-                cmd = self.teleop._parse(text)  # the same checks (and refusals) as lock-step
+            elif head in ADVANCES:
+                cmd = self._parse_advance(text)  # the same checks (and refusals) as lock-step
                 n, until, what = self._plan(cmd)
-                self._advances[p.source] = _Advance(p, n, until, what, t.state)
-                self._dirty = True
-                return
+                if not self._paused or n > MAX_BATCH:
+                    self._advances[p.source] = _Advance(p, n, until, what, t.state,
+                                                        stepped=self._paused)
+                    self._dirty = True
+                    return
+                reply = self.teleop.execute(text)   # a short single step: logged, at once
             else:
                 reply = self.teleop.execute(text)
                 if head == "help":
@@ -509,14 +538,21 @@ class RealtimeRunner:
             self._resolve(p, self._result(p, refused=f"error: {exc}"))
             return
         except Exception as exc:  # a bug must not stop the clock or the session
-            traceback.print_exc(file=sys.stderr)
-            self._resolve(p, self._result(p, refused=f"internal error: {exc!r}"))
+            self._resolve(p, self._result(p, refused=f"internal error: "
+                                                     f"{type(exc).__name__}: {exc}"))
             return
         self._watch_flags("by the demonstrator")
         self._update_graph()
         self._resolve(p, self._result(p, reply))
         if reply.quit:
             self._stopped = True
+
+    def _parse_advance(self, text: str):
+        """Teleop's parse of a tick/run/until; a number it cannot take is a refusal."""
+        try:
+            return self.teleop._parse(text)
+        except (OverflowError, ValueError, RecursionError) as exc:
+            raise SessionError(f"cannot read {text.split()[0]}: {exc}") from None
 
     def _control(self, head: str, args: list[str]) -> Reply:
         now = self._clock()

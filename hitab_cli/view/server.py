@@ -20,6 +20,12 @@ Routes (all GET unless said):
 
 Only loopback addresses are served; requests whose Host is not this server (DNS rebinding)
 and commands from another origin or without a JSON body (cross-site forms) are refused.
+
+Bounded: at most `MAX_CONNECTIONS` connections are served at once (one thread each; more are
+answered 503 at once), a connection silent for `timeout` seconds is closed, a command body is
+at most `MAX_BODY` bytes of JSON nested at most `MAX_DEPTH` deep. Every bad request is answered
+with an HTTP error and a JSON reason; an unexpected error is a 500 kept in `ViewServer.errors`,
+never a traceback in the terminal.
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ import re
 import socket
 import threading
 import time
+from collections import deque
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
@@ -44,6 +51,10 @@ TYPES = {".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=u
          ".css": "text/css; charset=utf-8", ".svg": "image/svg+xml", ".png": "image/png"}
 MAX_BODY = 8192
 MAX_LINE = 1000
+MAX_DEPTH = 8           # JSON nesting of a command body ({"line": ...} is 1)
+MAX_NAME = 64           # characters of a static file's name
+MAX_CONNECTIONS = 32    # connections (threads) served at once
+TIMEOUT = 10.0          # seconds a connection may stay silent (reading or writing)
 COMMAND_WAIT = 5.0      # seconds POST /command waits for an answer before saying "pending"
 KEEPALIVE = 15.0
 
@@ -61,17 +72,62 @@ def _dumps(obj: Any) -> bytes:
     return json.dumps(obj, sort_keys=True, allow_nan=False, default=str).encode("utf-8")
 
 
+def _depth(text: str) -> int:
+    """How deeply the brackets of a JSON text nest (those inside strings too: an upper bound)."""
+    depth = most = 0
+    for ch in text:
+        if ch in "[{":
+            depth += 1
+            most = max(most, depth)
+        elif ch in "]}":
+            depth -= 1
+    return most
+
+
+_BUSY = _dumps({"error": f"the view serves {MAX_CONNECTIONS} connections at once; try again"})
+
+
 class _Server(ThreadingHTTPServer):
     daemon_threads = True
     allow_reuse_address = True
+    request_queue_size = 64
     view: "ViewServer"
+
+    def server_activate(self) -> None:
+        super().server_activate()
+        self._slots = threading.BoundedSemaphore(MAX_CONNECTIONS)
+
+    def process_request(self, request, client_address) -> None:
+        """A thread per connection, at most MAX_CONNECTIONS: past that a 503 at once."""
+        if not self._slots.acquire(blocking=False):
+            try:
+                request.settimeout(0.5)
+                request.sendall(b"HTTP/1.1 503 Service Unavailable\r\nContent-Type: "
+                                b"application/json\r\nConnection: close\r\nContent-Length: "
+                                + str(len(_BUSY)).encode() + b"\r\n\r\n" + _BUSY)
+            except OSError:
+                pass
+            self.shutdown_request(request)
+            return
+        try:
+            super().process_request(request, client_address)
+        except BaseException:
+            self._slots.release()
+            raise
+
+    def process_request_thread(self, request, client_address) -> None:
+        try:
+            super().process_request_thread(request, client_address)
+        finally:
+            self._slots.release()
 
     def handle_error(self, request, client_address) -> None:
         import sys
 
-        if isinstance(sys.exc_info()[1], (ConnectionError, TimeoutError)):
+        exc = sys.exc_info()[1]
+        if isinstance(exc, (ConnectionError, TimeoutError)):
             return  # a browser dropping a request it no longer wants (a newer frame)
-        super().handle_error(request, client_address)
+        self.view.errors.append(f"{type(exc).__name__}: {exc}")   # never a traceback
 
 
 class ViewServer:
@@ -81,13 +137,16 @@ class ViewServer:
     thread; `close()` stops it (open event streams end within a second)."""
 
     def __init__(self, runner, host: str = "127.0.0.1", port: int = 0, *,
-                 command_wait: float = COMMAND_WAIT, graphviz: bool = True) -> None:
+                 command_wait: float = COMMAND_WAIT, graphviz: bool = True,
+                 timeout: float = TIMEOUT) -> None:
         if not is_loopback(host):
             raise HitabError(f"the view serves loopback only (127.0.0.1, ::1 or localhost), "
                              f"not {host!r}")
         self.source = runner
         self.live = hasattr(runner, "submit")
         self.command_wait = float(command_wait)
+        self.timeout = float(timeout)
+        self.errors: deque[str] = deque(maxlen=50)   # unexpected errors, newest last
         self.graphviz = bool(graphviz)
         self.closing = threading.Event()
         self._svg: tuple[int, bytes | None, str] | None = None  # (version, svg, why not)
@@ -194,6 +253,32 @@ class _Handler(BaseHTTPRequestHandler):
     def view(self) -> ViewServer:
         return self.server.view  # type: ignore[attr-defined]
 
+    def setup(self) -> None:
+        self.timeout = self.server.view.timeout  # type: ignore[attr-defined]
+        self._answered = False
+        super().setup()
+
+    def send_response(self, code: int, message: str | None = None) -> None:
+        self._answered = True
+        super().send_response(code, message)
+
+    def _guarded(self, handle) -> None:
+        """Run a request's handler; an unexpected error is a 500, kept, never printed."""
+        try:
+            handle()
+        except (ConnectionError, TimeoutError):
+            self.close_connection = True
+        except Exception as exc:  # noqa: BLE001 - a bug answers 500 and the page goes on
+            self.view.errors.append(f"{self.command} {self.path[:200]}: "
+                                    f"{type(exc).__name__}: {exc}")
+            self.close_connection = True
+            if not self._answered:
+                try:
+                    self._error(HTTPStatus.INTERNAL_SERVER_ERROR,
+                                f"internal error: {type(exc).__name__}")
+                except OSError:
+                    pass
+
     def log_message(self, format: str, *args: Any) -> None:  # quiet: the terminal is in use
         pass
 
@@ -225,9 +310,15 @@ class _Handler(BaseHTTPRequestHandler):
 
     # ------------------------------------------------------------------ GET
     def do_HEAD(self) -> None:
-        self.do_GET()
+        self._guarded(self._get)
 
     def do_GET(self) -> None:
+        self._guarded(self._get)
+
+    def do_POST(self) -> None:
+        self._guarded(self._post)
+
+    def _get(self) -> None:
         if not self._host_ok():
             return
         parts = urlsplit(self.path)
@@ -271,7 +362,8 @@ class _Handler(BaseHTTPRequestHandler):
             pass
 
     def _static(self, name: str) -> None:
-        if not re.fullmatch(r"[A-Za-z0-9_-]+\.(html|js|css|svg|png)", name):
+        if len(name) > MAX_NAME or not re.fullmatch(r"[A-Za-z0-9_-]+\.(html|js|css|svg|png)",
+                                                     name):
             return self._error(HTTPStatus.NOT_FOUND, "no such file")
         p = STATIC / name
         if not p.is_file():
@@ -323,7 +415,7 @@ class _Handler(BaseHTTPRequestHandler):
             pass
 
     # ------------------------------------------------------------------ POST
-    def do_POST(self) -> None:
+    def _post(self) -> None:
         if not self._host_ok():
             return
         path = urlsplit(self.path).path
@@ -342,11 +434,15 @@ class _Handler(BaseHTTPRequestHandler):
         if not 0 < length <= MAX_BODY:
             return self._error(HTTPStatus.BAD_REQUEST, "the body must be a short JSON object")
         try:
-            body = json.loads(self.rfile.read(length).decode("utf-8"))
+            text = self.rfile.read(length).decode("utf-8")
+            if _depth(text) > MAX_DEPTH:
+                return self._error(HTTPStatus.BAD_REQUEST, f"the body is nested too deeply "
+                                                           f"(at most {MAX_DEPTH} levels)")
+            body = json.loads(text)
             line = body["line"]
             if not isinstance(line, str):
                 raise TypeError
-        except (ValueError, KeyError, TypeError, UnicodeDecodeError):
+        except (ValueError, KeyError, TypeError, UnicodeDecodeError, RecursionError):
             return self._error(HTTPStatus.BAD_REQUEST, "send {\"line\": \"COMMAND\"}")
         if "\n" in line or "\r" in line or len(line) > MAX_LINE:
             return self._error(HTTPStatus.BAD_REQUEST, "one command line, at most "
@@ -359,7 +455,12 @@ class _Handler(BaseHTTPRequestHandler):
             return self._json({"pending": True, "line": line.strip(), "ok": True,
                                "message": f"{line.strip()}: waiting for the clock"},
                               HTTPStatus.ACCEPTED)
-        self._json(result.to_data())
+        data = result.to_data()
+        status = HTTPStatus.OK
+        if result.refused is not None:   # refused: the same reply, as an HTTP error
+            status = (HTTPStatus.INTERNAL_SERVER_ERROR if result.refused.startswith(
+                "internal error") else HTTPStatus.UNPROCESSABLE_ENTITY)
+        self._json(data, status)
 
 
 def _index(query: dict) -> int:

@@ -102,7 +102,7 @@ def test_commands_from_the_page_take_the_stdin_path(live):
     status, r = post(view.url + "command", {"line": "ForwardFast"})
     assert status == 200 and r["ok"] and r["source"] == "web" and r["state"] == "ForwardFast"
     status, r = post(view.url + "command", {"line": "Forwardfast"})
-    assert status == 200 and not r["ok"] and "did you mean" in r["refused"]
+    assert status == 422 and not r["ok"] and "did you mean" in r["refused"]   # refused
     status, r = post(view.url + "command", {"line": "until BumpPressed == true"})
     assert status == 200 and r["data"]["reached"]
     status, r = post(view.url + "command", {"line": "Done"})
