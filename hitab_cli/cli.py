@@ -671,6 +671,9 @@ def _train_live(session, name: str, log_path: Path, out, as_json: bool, interact
             from hitab_cli.worlds.render import save_animation
 
             save_animation(frames, render)
+    if server is not None and server.errors and not as_json:   # said once, without traces
+        out.print(f"[yellow]warning:[/] the page answered {server.error_count} request(s) "
+                  f"with an internal error; the last: {escape(server.errors[-1])}")
     st = runner.stats()
     if not as_json and realtime and st["expected_seconds"] >= 10 * speed:
         out.print(f"clock: {st['sim_seconds']:.1f} s simulated in {st['expected_seconds']:.1f} s "

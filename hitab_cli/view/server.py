@@ -127,7 +127,7 @@ class _Server(ThreadingHTTPServer):
         exc = sys.exc_info()[1]
         if isinstance(exc, (ConnectionError, TimeoutError)):
             return  # a browser dropping a request it no longer wants (a newer frame)
-        self.view.errors.append(f"{type(exc).__name__}: {exc}")   # never a traceback
+        self.view.internal_error(f"{type(exc).__name__}: {exc}")   # never a traceback
 
 
 class ViewServer:
@@ -147,6 +147,7 @@ class ViewServer:
         self.command_wait = float(command_wait)
         self.timeout = float(timeout)
         self.errors: deque[str] = deque(maxlen=50)   # unexpected errors, newest last
+        self.error_count = 0
         self.graphviz = bool(graphviz)
         self.closing = threading.Event()
         self._svg: tuple[int, bytes | None, str] | None = None  # (version, svg, why not)
@@ -190,6 +191,11 @@ class ViewServer:
             self.httpd.shutdown()
             self._thread.join(5)
         self.httpd.server_close()
+
+    def internal_error(self, what: str) -> None:
+        """Keep an unexpected error of a request (the CLI says them when the session ends)."""
+        self.error_count += 1
+        self.errors.append(what)
 
     def __enter__(self) -> "ViewServer":
         return self.start()
@@ -248,10 +254,16 @@ COMMAND_KEYS = [
 class _Handler(BaseHTTPRequestHandler):
     server_version = "hitab-view"
     protocol_version = "HTTP/1.1"
+    default_request_version = "HTTP/1.0"   # an unreadable request line still gets a status
 
     @property
     def view(self) -> ViewServer:
         return self.server.view  # type: ignore[attr-defined]
+
+    def send_error(self, code: int, message: str | None = None, explain: str | None = None):
+        if code == HTTPStatus.NOT_IMPLEMENTED:   # a method the page does not take
+            code, message = HTTPStatus.METHOD_NOT_ALLOWED, "the page takes GET, HEAD and POST"
+        super().send_error(code, message, explain)
 
     def setup(self) -> None:
         self.timeout = self.server.view.timeout  # type: ignore[attr-defined]
@@ -269,8 +281,8 @@ class _Handler(BaseHTTPRequestHandler):
         except (ConnectionError, TimeoutError):
             self.close_connection = True
         except Exception as exc:  # noqa: BLE001 - a bug answers 500 and the page goes on
-            self.view.errors.append(f"{self.command} {self.path[:200]}: "
-                                    f"{type(exc).__name__}: {exc}")
+            self.view.internal_error(f"{self.command} {self.path[:200]}: "
+                                     f"{type(exc).__name__}: {exc}")
             self.close_connection = True
             if not self._answered:
                 try:
