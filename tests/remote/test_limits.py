@@ -15,23 +15,7 @@ import pytest
 
 from hitab_cli.errors import WorldError
 from hitab_cli.remote.connection import Limits
-from hitab_cli.remote.server import WorldServer
-from tests.remote import DEADLINE, PY, ROOT, FakeWorld, Raw, check_schema, wait_for
-
-
-@pytest.fixture
-def served():
-    made = []
-
-    def make(world=None, **kw):
-        kw.setdefault("speed", 10.0)       # 100 ticks per second
-        server = WorldServer(world or FakeWorld(), **kw).start()
-        made.append(server)
-        return server
-
-    yield made, make
-    for s in made:
-        s.stop()
+from tests.remote import DEADLINE, PY, ROOT, Raw, check_schema, wait_for
 
 
 def tick_rate(server, seconds: float) -> float:
@@ -70,8 +54,7 @@ def test_limits_are_checked():
 
 
 def test_a_subscription_flood_is_refused_and_the_clock_keeps_its_rate(served):
-    _, make = served
-    server = make(speed=4.0)                           # 40 ticks per second
+    server = served(speed=4.0)                           # 40 ticks per second
     flooder = Raw(server.url)
     stop = threading.Event()
     reader = drain(flooder, stop)
@@ -101,8 +84,7 @@ def test_a_subscription_flood_is_refused_and_the_clock_keeps_its_rate(served):
 
 
 def test_subscriptions_up_to_the_limit_are_kept_and_past_it_refused_all_or_nothing(served):
-    _, make = served
-    server = make(max_subscriptions=3)
+    server = served(max_subscriptions=3)
     c = Raw(server.url)
     ok = c.reply({"type": "subscribe", "sensors": [{"agent": "bot0", "sensor": "dist"},
                                                     {"agent": "bot1", "sensor": "dist"}]})
@@ -119,8 +101,7 @@ def test_subscriptions_up_to_the_limit_are_kept_and_past_it_refused_all_or_nothi
 
 
 def test_connections_past_the_limit_are_told_busy_and_closed(served):
-    _, make = served
-    server = make(max_clients=2)
+    server = served(max_clients=2)
     a, b = Raw(server.url), Raw(server.url)
     third = Raw(server.url, read_hello=False)
     busy = third.next("error")
@@ -136,8 +117,7 @@ def test_connections_past_the_limit_are_told_busy_and_closed(served):
 
 
 def test_a_line_nested_too_deeply_is_an_error_and_the_world_goes_on(served):
-    _, make = served
-    server = make()
+    server = served()
     c = Raw(server.url)
     c.send(b"[" * 60000 + b"\n")
     err = c.next("error")
@@ -147,8 +127,7 @@ def test_a_line_nested_too_deeply_is_an_error_and_the_world_goes_on(served):
 
 
 def test_a_message_flood_from_many_clients_does_not_slow_the_clock(served):
-    _, make = served
-    server = make(speed=4.0, rate=500.0)               # 40 ticks per second
+    server = served(speed=4.0, rate=500.0)               # 40 ticks per second
     clients = [Raw(server.url) for _ in range(8)]
     stop = threading.Event()
     readers = [drain(c, stop) for c in clients]
@@ -177,8 +156,7 @@ def test_a_message_flood_from_many_clients_does_not_slow_the_clock(served):
 
 
 def test_a_client_over_its_rate_is_slowed_down_not_dropped(served):
-    _, make = served
-    server = make(rate=100.0, speed=0.5)               # 5 ticks a second: 100 messages/s
+    server = served(rate=100.0, speed=0.5)               # 5 ticks a second: 100 messages/s
     c = Raw(server.url)
     c.send(b"".join(json.dumps({"type": "ping", "id": i}).encode() + b"\n"
                     for i in range(250)))
@@ -194,8 +172,7 @@ def test_a_client_over_its_rate_is_slowed_down_not_dropped(served):
 
 
 def test_an_unauthenticated_connection_is_dropped_after_the_deadline(served):
-    _, make = served
-    server = make(token="s3cret", auth_timeout=0.3)
+    server = served(token="s3cret", auth_timeout=0.3)
     idle = Raw(server.url)
     good = Raw(server.url)
     assert good.reply({"type": "auth", "token": "s3cret", "version": 1})["type"] == "ack"
@@ -211,8 +188,7 @@ def test_an_unauthenticated_connection_is_dropped_after_the_deadline(served):
 
 
 def test_hello_before_authentication_says_only_how_to_authenticate(served):
-    _, make = served
-    server = make(token="s3cret")
+    server = served(token="s3cret")
     c = Raw(server.url)
     h = c.hello
     check_schema(h, "world")
@@ -225,7 +201,7 @@ def test_hello_before_authentication_says_only_how_to_authenticate(served):
     full = ack["hello"]
     assert [a["id"] for a in full["agents"]] == ["bot0", "bot1", "bot2"]
     assert full["world"] == "fake" and "Bot" in full["kinds"]
-    open_server = make()
+    open_server = served()
     plain = Raw(open_server.url)
     assert "agents" in plain.hello                    # no token: all of it at once
     c.close()
@@ -233,8 +209,7 @@ def test_hello_before_authentication_says_only_how_to_authenticate(served):
 
 
 def test_the_claims_of_a_silent_client_are_taken_after_its_time_out(served):
-    _, make = served
-    server = make(claim_timeout=0.4, client_timeout=0.5)
+    server = served(claim_timeout=0.4, client_timeout=0.5)
     silent, other = Raw(server.url), Raw(server.url)
     assert silent.reply({"type": "claim", "agents": ["bot0"]})["type"] == "ack"
     refused = other.reply({"type": "claim", "agents": ["bot0"]})

@@ -14,21 +14,6 @@ from tests.remote import FakeWorld, Raw, check_schema, wait_for
 
 
 @pytest.fixture
-def served():
-    made = []
-
-    def make(world=None, **kw):
-        kw.setdefault("speed", 10.0)       # 100 ticks per second
-        server = WorldServer(world or FakeWorld(), **kw).start()
-        made.append(server)
-        return server
-
-    yield make
-    for s in made:
-        s.stop()
-
-
-@pytest.fixture
 def raws():
     made = []
 
