@@ -315,7 +315,7 @@ class WorldServer(Requests):
                 served = True
                 allowed = min(LINES_PER_TURN, client.bucket.allowance(now))
                 if allowed > 0:
-                    client.bucket.spend(self._handle_lines(client, allowed))
+                    client.bucket.spend(self._handle_lines(client, allowed, next_tick))
         self._turn = start + 1
 
     def _check_deadlines(self, now: float) -> None:
@@ -504,11 +504,15 @@ class WorldServer(Requests):
             client.inbox.append(item)
         self._interest(client)
 
-    def _handle_lines(self, client: Client, most: int = LINES_PER_TURN) -> int:
-        """Handle up to `most` of the client's waiting lines; returns how many."""
+    def _handle_lines(self, client: Client, most: int = LINES_PER_TURN,
+                      until: float = math.inf) -> int:
+        """Handle up to `most` of the client's waiting lines, and once the clock reads
+        `until` no more than one; returns how many."""
         handled = 0
         for _ in range(most):
             if not client.inbox or client.sock not in self._clients or client.closing:
+                break
+            if handled and time.monotonic() >= until:
                 break
             item = client.inbox.popleft()
             handled += 1

@@ -9,6 +9,7 @@ import os
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -204,6 +205,31 @@ def wait_for(pred, timeout: float = DEADLINE, every: float = 0.01):
             return got
         time.sleep(every)
     return None
+
+
+def tick_rate(server, seconds: float) -> float:
+    """Ticks the server made per wall second over `seconds`."""
+    before = server.stats()["ticks"]
+    t0 = time.monotonic()
+    time.sleep(seconds)
+    return (server.stats()["ticks"] - before) / (time.monotonic() - t0)
+
+
+def drain(raw: Raw, stop: threading.Event) -> threading.Thread:
+    """Read (and forget) what the world sends `raw` until `stop` is set."""
+    def run():
+        raw.sock.settimeout(0.05)
+        while not stop.is_set():
+            try:
+                if not raw.sock.recv(1 << 20):
+                    return
+            except TimeoutError:
+                continue
+            except OSError:
+                return
+    t = threading.Thread(target=run, daemon=True)
+    t.start()
+    return t
 
 
 # ============================================================================ subprocesses

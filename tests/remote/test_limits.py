@@ -15,32 +15,7 @@ import pytest
 
 from hitab_cli.errors import WorldError
 from hitab_cli.remote.connection import Limits
-from tests.remote import DEADLINE, PY, ROOT, Raw, check_schema, wait_for
-
-
-def tick_rate(server, seconds: float) -> float:
-    """Ticks the server made per wall second over `seconds`."""
-    before = server.stats()["ticks"]
-    t0 = time.monotonic()
-    time.sleep(seconds)
-    return (server.stats()["ticks"] - before) / (time.monotonic() - t0)
-
-
-def drain(raw: Raw, stop: threading.Event) -> threading.Thread:
-    """Read (and forget) what the world sends `raw` until `stop` is set."""
-    def run():
-        raw.sock.settimeout(0.05)
-        while not stop.is_set():
-            try:
-                if not raw.sock.recv(1 << 20):
-                    return
-            except TimeoutError:
-                continue
-            except OSError:
-                return
-    t = threading.Thread(target=run, daemon=True)
-    t.start()
-    return t
+from tests.remote import DEADLINE, PY, ROOT, FakeWorld, Raw, check_schema, drain, tick_rate, wait_for
 
 
 def test_limits_are_checked():
@@ -153,6 +128,30 @@ def test_a_message_flood_from_many_clients_does_not_slow_the_clock(served):
     assert rate >= 0.8 * 40, rate
     for c in clients:
         c.close()
+
+
+class SlowResetWorld(FakeWorld):
+    """A world whose reset takes 5 ms of wall time (a physics world laying itself out)."""
+
+    def reset(self, seed: int) -> None:
+        time.sleep(0.005)
+        super().reset(seed)
+
+
+def test_a_flood_of_costly_requests_does_not_slow_the_clock(served):
+    server = served(SlowResetWorld(), speed=4.0)       # 40 ticks per second
+    c = Raw(server.url)
+    stop = threading.Event()
+    reader = drain(c, stop)
+    c.send(b'{"type":"reset"}\n' * 2000)              # 10 s of resets, at 5 ms each
+    try:
+        time.sleep(0.2)
+        rate = tick_rate(server, 1.2)
+    finally:
+        stop.set()
+    reader.join(2)
+    c.close()
+    assert rate >= 0.8 * 40, rate
 
 
 def test_a_client_over_its_rate_is_slowed_down_not_dropped(served):
