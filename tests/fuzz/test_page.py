@@ -46,6 +46,9 @@ class Page:
         self.runner = self.view = self.session = None
         self.errors = 0
         self.start()
+        # learn once first: its imports (scikit-learn, scipy) are not memory a request took
+        for line in ("ForwardFast", "Done", "test", "train", "reset"):
+            assert self.runner.command(line, "warm-up", timeout=60).ok, line
 
     def start(self) -> None:
         self.n += 1
