@@ -73,10 +73,20 @@ def _dumps(obj: Any) -> bytes:
 
 
 def _depth(text: str) -> int:
-    """How deeply the brackets of a JSON text nest (those inside strings too: an upper bound)."""
+    """How deeply the arrays and objects of a JSON text nest (brackets in strings do not count)."""
     depth = most = 0
+    in_string = escaped = False
     for ch in text:
-        if ch in "[{":
+        if in_string:
+            if escaped:
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                in_string = False
+        elif ch == '"':
+            in_string = True
+        elif ch in "[{":
             depth += 1
             most = max(most, depth)
         elif ch in "]}":

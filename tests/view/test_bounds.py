@@ -53,6 +53,7 @@ def test_a_body_nested_4000_deep_is_a_400_without_a_traceback(page, capfd):
     status, reply = post(view.url + "command", b"[" * 8000)
     assert status == 400
     assert post(view.url + "command", {"line": "status"})[0] == 200
+    assert post(view.url + "command", {"line": "# [[[[[[[[[[ {{{{ \" [[["})[0] == 200  # text
     assert "Traceback" not in capfd.readouterr().err
 
 
