@@ -98,17 +98,21 @@ class Requests:
             self._claims.pop(agent, None)
         return self._ack(re, agents=list(client.claims))
 
-    def _sensor_info(self, agent: str, sensor: str):
-        kind = self._check_agent(agent)
-        sensors = self.world.catalog.kinds[kind].sensors
-        info = sensors.get(sensor)
+    @staticmethod
+    def _lookup(table: dict, name: str, what: str, kind: str, agent: str) -> Any:
+        """`table[name]`, or `unknown_WHAT` naming what there is (with a "did you mean")."""
+        info = table.get(name)
         if info is None:
             from hitab_cli.worlds.catalog import suggest
 
-            raise ProtocolError("unknown_sensor", f"{kind} {agent!r} has no sensor {sensor!r}"
-                                f"{suggest(sensor, sensors)}; sensors: "
-                                f"{', '.join(sensors) or '(none)'}", agent=agent, sensor=sensor)
+            raise ProtocolError(f"unknown_{what}", f"{kind} {agent!r} has no {what} {name!r}"
+                                f"{suggest(name, table)}; {what}s: "
+                                f"{', '.join(table) or '(none)'}", agent=agent, **{what: name})
         return info
+
+    def _sensor_info(self, agent: str, sensor: str):
+        kind = self._check_agent(agent)
+        return self._lookup(self.world.catalog.kinds[kind].sensors, sensor, "sensor", kind, agent)
 
     def _do_subscribe(self, client, req, re):
         limit = self.limits.max_subscriptions
@@ -175,14 +179,7 @@ class Requests:
     def _do_act(self, client, req, re):
         kind = self._check_command(client, req)
         agent, action, args = req["agent"], req["action"], req["args"]
-        actions = self.world.catalog.kinds[kind].actions
-        info = actions.get(action)
-        if info is None:
-            from hitab_cli.worlds.catalog import suggest
-
-            raise ProtocolError("unknown_action", f"{kind} {agent!r} has no action {action!r}"
-                                f"{suggest(action, actions)}; actions: "
-                                f"{', '.join(actions) or '(none)'}", agent=agent, action=action)
+        info = self._lookup(self.world.catalog.kinds[kind].actions, action, "action", kind, agent)
         for name in args:
             if name not in info.args:
                 from hitab_cli.worlds.catalog import suggest
