@@ -14,6 +14,8 @@ from typing import List, Optional
 import typer
 
 from hitab_cli import __version__
+from hitab_cli.remote.connection import (AUTH_TIMEOUT, CLAIM_TIMEOUT, MAX_CLIENTS,
+                                         MAX_SUBSCRIPTIONS, RATE)
 
 app = typer.Typer(
     name="hitab",
@@ -226,6 +228,7 @@ def run(
     from hitab_cli.session.batch import episode_seeds, make_recipe, run_batch
     from hitab_cli.session.coverage import check_run_library
     from hitab_cli.session.episodes import parse_sets, prepare
+    from hitab_cli.errors import HitabError
 
     if world_seed is not None and (seed is not None or episodes != 1):
         raise typer.BadParameter("--world-seed runs exactly one episode on that world seed: "
@@ -237,8 +240,6 @@ def run(
     overrides = parse_sets(sets)
     lib = _library(library)
     where = str(library) if library else None
-    for u in check_run_library(index, lib, str(spec), where):
-        console.write(f"warning: {u.message(str(spec), where)}", err=True)
     setup = prepare(index, overrides, lib)
     parallel = workers != 1 or scheduler is not None
     recipe = make_recipe(index, overrides, lib) if parallel else None
@@ -246,6 +247,18 @@ def run(
         from hitab_cli.remote.commands import connect
 
         setup.remote = connect(world_url, token, setup, None, client=f"hitab run {spec.name}")
+    else:
+        from hitab_cli.worlds.catalog import world_module
+
+        world_module(setup.world)  # refuses a world that cannot be simulated here
+    try:   # after the world: a world the spec cannot run on is the first thing to say
+        untrained = check_run_library(index, lib, str(spec), where)
+    except HitabError:
+        if setup.remote is not None:
+            setup.remote.close()
+        raise
+    for u in untrained:
+        console.write(f"warning: {u.message(str(spec), where)}", err=True)
     seeds = [world_seed] if world_seed is not None else episode_seeds(
         1 if seed is None else seed, episodes)
     out = console.make_console()
@@ -683,6 +696,9 @@ def _train_live(session, name: str, log_path: Path, out, as_json: bool, interact
             from hitab_cli.worlds.render import save_animation
 
             save_animation(frames, render)
+    if server is not None and server.errors and not as_json:   # said once, without traces
+        out.print(f"[yellow]warning:[/] the page answered {server.error_count} request(s) "
+                  f"with an internal error; the last: {escape(server.errors[-1])}")
     st = runner.stats()
     if not as_json and realtime and st["expected_seconds"] >= 10 * speed:
         out.print(f"clock: {st['sim_seconds']:.1f} s simulated in {st['expected_seconds']:.1f} s "
@@ -747,6 +763,18 @@ def world_cmd(
     render: Optional[Path] = typer.Option(None, "--render",
                                           help="Draw the served world: out.gif, written when "
                                                "it stops."),
+    max_clients: int = typer.Option(MAX_CLIENTS, "--max-clients",
+                                    help="Connections at once; one more is told busy."),
+    max_subscriptions: int = typer.Option(MAX_SUBSCRIPTIONS, "--max-subscriptions",
+                                          help="Subscription keys one client may hold."),
+    rate: float = typer.Option(RATE, "--rate",
+                               help="Messages per second one client may send (at least 16 "
+                                    "per tick of the clock); more are read more slowly."),
+    auth_timeout: float = typer.Option(AUTH_TIMEOUT, "--auth-timeout",
+                                       help="Seconds a client has to present the token."),
+    claim_timeout: float = typer.Option(CLAIM_TIMEOUT, "--claim-timeout",
+                                        help="Seconds of silence after which another client "
+                                             "may take a client's robots."),
 ) -> None:
     """Serve the spec's world over the hitab world protocol until Ctrl-C, so that `train`,
     `run` and `replay --world tcp://HOST:PORT` (several at once) drive its robots."""
@@ -755,10 +783,12 @@ def world_cmd(
     from hitab_cli import console
     from hitab_cli.errors import WorldError
     from hitab_cli.remote.commands import serve
+    from hitab_cli.remote.connection import Limits
 
     _load_spec(spec)
+    limits = Limits(max_clients, max_subscriptions, rate, auth_timeout, claim_timeout)
     server = serve(spec, serve_at, token=token, speed=speed, sets=sets, render=render,
-                   client_timeout=timeout, seed=seed)
+                   client_timeout=timeout, seed=seed, limits=limits)
     robots = ", ".join(f"{a.id} ({a.kind})" for a in server.world.agents)
     console.write(f"serving {server.name} at {server.url} ({robots}; "
                   f"{server.control_rate:g} Hz x {server.speed:g}, seed {server.seed}); "

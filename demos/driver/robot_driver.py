@@ -87,10 +87,13 @@ class RoverLab:
                             "high": 50.0, "doc": "Side of the square room."},
               "episode.seconds": {"type": "float", "default": 60.0, "unit": "s", "low": 1.0,
                                   "high": 3600.0, "doc": "Time limit of an episode."}}
-    METRICS = {"distance": {"unit": "m", "doc": "Distance driven."},
-               "bumps": {"unit": "", "doc": "Times the bumper hit a wall."},
-               "beeps": {"unit": "", "doc": "Beeps."},
-               "time": {"unit": "s", "doc": "Time of the episode."}}
+    METRICS = {"distance": {"kind": "continuous", "unit": "m", "values": [],
+                            "doc": "Distance driven."},
+               "bumps": {"kind": "continuous", "unit": "", "values": [],
+                         "doc": "Times the bumper hit a wall."},
+               "beeps": {"kind": "continuous", "unit": "", "values": [], "doc": "Beeps."},
+               "time": {"kind": "continuous", "unit": "s", "values": [],
+                        "doc": "Time of the episode."}}
     DOC = ("A lab's own rover in a walled room (served by demos/driver/robot_driver.py). "
            "Success: 20 m driven without touching a wall.")
     RADIUS = 0.15
