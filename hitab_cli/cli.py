@@ -198,8 +198,9 @@ def run(
         None, "--world-seed", min=0,
         help="Run one episode on exactly this world seed (as the results show it)."),
     sets: List[str] = typer.Option([], "--set", help="World parameter NAME=VALUE (repeatable)."),
-    library: Optional[Path] = typer.Option(None, "--library", "-l",
-                                           help="Behavior library with trained automata."),
+    library: Optional[Path] = typer.Option(
+        None, "--library", "-l", help="Behavior library with trained automata (default: "
+        "./library, where hitab train saves, if it exists)."),
     workers: int = typer.Option(1, "--workers", min=1,
                                 help="Run episodes on this many local processes (same results)."),
     scheduler: Optional[str] = typer.Option(
@@ -238,6 +239,10 @@ def run(
     _run_backend(world_url, workers, scheduler)
     index = _load_spec(spec)
     overrides = parse_sets(sets)
+    if library is None and Path("library").is_dir():
+        library = Path("library")   # where hitab train saves unless told
+        console.write("note: using the library ./library (hitab train's default); --library "
+                      "DIR names another", err=True)
     lib = _library(library)
     where = str(library) if library else None
     setup = prepare(index, overrides, lib)

@@ -160,6 +160,6 @@ def check_run_library(index: Index, library, spec: str,
                  for u in missing]
         raise LearnError(f"the team runs automata with no transitions (neither trained nor "
                          f"hand-written): {', '.join(u.name for u in missing)}; {where}. "
-                         f"Train them (in this order), then run with --library DIR (hitab "
-                         f"train saves to library/ unless told):\n" + "\n".join(lines))
+                         f"Train them (in this order); hitab train saves to ./library, which "
+                         f"hitab run reads unless given --library DIR:\n" + "\n".join(lines))
     return below

@@ -144,3 +144,18 @@ def test_train_without_automaton_picks_what_the_team_runs_before_a_used_file_s_a
     lib.path.mkdir()
     (lib.path / "BumpStop.json").write_text("{}", encoding="utf-8")
     assert next_to_train(load_checked(spec), lib) not in (None, "BumpStop")
+
+
+def test_run_reads_the_library_train_saved_to_by_default(tmp_path):
+    spec = tmp_path / "own.hitab"
+    spec.write_text(OWN_TASK.format(robots=SPECS / "boxpush_robots.hitab"), encoding="utf-8")
+    teach = "ForwardFast\nuntil BumpPressed == true\nDone\nsave\nquit\n"
+    assert hitab("train", "own.hitab", cwd=tmp_path, stdin=teach).returncode == 0
+    assert (tmp_path / "library" / "BumpStop.json").is_file()
+    r = hitab("run", "own.hitab", "-n", "1", "--json", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "note: using the library ./library" in r.stderr
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    refused = hitab("run", str(spec), "-n", "1", cwd=elsewhere)
+    assert refused.returncode == 1 and "no --library was given" in refused.stderr
