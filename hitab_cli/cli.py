@@ -312,7 +312,12 @@ def replay(
     verify: bool = typer.Option(False, "--verify",
                                 help="Fail (exit 1) at the first difference from the recording."),
     spec: Optional[Path] = typer.Option(None, "--spec", help="The spec, if not the log's."),
-    force: bool = typer.Option(False, "--force", help="Replay even if the spec has changed."),
+    force: bool = typer.Option(False, "--force", help="Replay even if the spec has changed, "
+                                                      "skipping corrupt records (warned)."),
+    save_unsaved: bool = typer.Option(False, "--save-unsaved",
+                                      help="Also write to --library the automata whose "
+                                           "samples the session never saved (a killed "
+                                           "session)."),
     render: Optional[Path] = typer.Option(None, "--render",
                                           help="Draw the re-simulated session: out.gif."),
     view: bool = typer.Option(False, "--view", help="Then show the re-simulated session on a "
@@ -341,6 +346,9 @@ def replay(
     _remote_only(world_url, render=render, view=view)
     if world_url is not None and no_sim:
         raise typer.BadParameter("--no-sim uses no world", param_hint="--world")
+    if save_unsaved and library is None:
+        raise typer.BadParameter("--save-unsaved writes to a library: add --library DIR",
+                                 param_hint="--save-unsaved")
     log_data, index, warning = load_for_replay(log, str(spec) if spec else None, force)
     err = console.make_console(stderr=True)
     if log_data.header.get("remote") and not no_sim and world_url is None:
@@ -355,10 +363,16 @@ def replay(
     lib = _library(library)
     if no_sim:
         digest, text = spec_identity(index)
-        result = rebuild(log_data, Program(index), lib, verify, digest, text)
+        result = rebuild(log_data, Program(index), lib, verify, digest, text, save_unsaved)
         out.print(console.samples_table(result.counts(), f"{log.name}"))
         for name, path in result.saved:
             out.print(f"saved {name} -> {path}")
+        if result.unsaved and not save_unsaved:
+            counts = {n: t for n, t, _ in result.counts()}
+            err.print("[yellow]warning:[/] unsaved samples: " + ", ".join(
+                f"{n} ({counts.get(n, 0)} samples)" for n in result.unsaved)
+                + f" changed after the session's last save; recover them with: hitab replay "
+                  f"{log} --no-sim --library DIR --save-unsaved")
     else:
 
         frames = [] if render else None
@@ -379,6 +393,7 @@ def replay(
                  sum(c.total for c in counts.values()),
                  sum(c.provided for c in counts.values()))]
         out.print(console.samples_table(rows, f"{log.name} (re-simulated)"))
+        _unsaved_after_resim(session.trainer, log_data, lib, save_unsaved, log, out, err)
         for p in problems:
             err.print(f"[yellow]difference:[/] {p}")
         if render and frames:
@@ -390,6 +405,24 @@ def replay(
         out.print("verified: the replay matches the recording")
     if view and recording is not None:
         _serve_recording(recording, view_port)
+
+
+def _unsaved_after_resim(trainer, log_data, lib, save_unsaved: bool, log, out, err) -> None:
+    """After a re-simulation: write (with --save-unsaved) or point out the trained automaton's
+    samples that the session never saved."""
+    from hitab_cli.session.replay import unsaved_automata
+
+    name = trainer.adef.name
+    if name not in unsaved_automata(log_data.events) or not trainer.demo.samples.active():
+        return
+    if save_unsaved:
+        entry = trainer.demo.entry(None, trainer.spec_hash, trainer.spec_text)
+        out.print(f"saved {entry.name} -> {lib.save(entry)}")
+    else:
+        err.print(f"[yellow]warning:[/] unsaved samples: {name} "
+                  f"({len(trainer.demo.samples.active())} samples) changed after the "
+                  f"session's last save; recover them with: hitab replay {log} --no-sim "
+                  f"--library DIR --save-unsaved")
 
 
 def _resimulate_with_frames(log_data, index, lib, verify, frames, world_url=None, token=None):
@@ -519,7 +552,7 @@ def train(
         while True:
             prompt = f"{name} [{trainer.mode}] {trainer.state}> " if interactive else ""
             try:
-                line = input(prompt)
+                line = _read_line(prompt, interactive)
             except EOFError:
                 break
             if remote is not None and line.strip() == "reconnect":
@@ -568,6 +601,30 @@ def train(
 
             save_animation(frames, render)
     _train_summary(trainer, lib, name, log_path, out, as_json)
+
+
+def _read_line(prompt: str, interactive: bool) -> str:
+    """One line of stdin (EOFError at its end). Piped input is read as bytes, so an invalid
+    UTF-8 byte spoils only its own line (the session refuses it) and a line beyond the length
+    limit is skipped, never held whole."""
+    from hitab_cli.session.limits import MAX_LINE
+
+    buf = getattr(sys.stdin, "buffer", None)
+    if interactive or buf is None:
+        try:
+            return input(prompt)
+        except UnicodeDecodeError as exc:  # a strict terminal: refused as not UTF-8
+            return bytes(exc.object).decode("utf-8", "surrogateescape").rstrip("\r\n")
+    limit = 4 * MAX_LINE + 8  # bytes of MAX_LINE + 2 characters at least
+    raw = buf.readline(limit)
+    if not raw:
+        raise EOFError
+    if not raw.endswith(b"\n") and len(raw) >= limit:
+        while True:  # the rest of a too-long line, read and dropped in pieces
+            more = buf.readline(1 << 16)
+            if not more or more.endswith(b"\n"):
+                break
+    return raw.decode("utf-8", "surrogateescape").removesuffix("\n")
 
 
 def _train_summary(trainer, lib, name: str, log_path: Path, out, as_json: bool) -> None:
@@ -638,7 +695,7 @@ def _train_live(session, name: str, log_path: Path, out, as_json: bool, interact
         while runner.running:
             prompt = f"{name} [{trainer.mode}] {trainer.state}> " if interactive else ""
             try:
-                line = input(prompt)
+                line = _read_line(prompt, interactive)
             except EOFError:
                 break
             result = runner.submit(line, "stdin").wait()

@@ -154,6 +154,10 @@ class TreeTransition(TransitionFunction):
                     raise LearnError(f"tree node {i} has invalid children")
                 if not math.isfinite(self.threshold[i]):
                     raise LearnError(f"tree node {i} has a non-finite threshold")
+        children = [c for i in range(n) if self.feature[i] >= 0
+                    for c in (self.left[i], self.right[i])]
+        if len(set(children)) != len(children):
+            raise LearnError("tree nodes share a child: not a tree")
 
     def leaf(self, values: Sequence[Any]) -> int:
         """Index of the leaf node that raw vector `values` reaches."""
@@ -210,6 +214,14 @@ class TreeTransition(TransitionFunction):
 
     def targets(self) -> set[str]:
         return {self.classes[c] for f, c in zip(self.feature, self.label) if f < 0}
+
+    def depth(self) -> int:
+        """The most tests on a root-to-leaf path (children come after their parents)."""
+        level = [0] * len(self.feature)
+        for i, f in enumerate(self.feature):
+            if f >= 0:
+                level[self.left[i]] = level[self.right[i]] = level[i] + 1
+        return max(level)
 
     @property
     def n_leaves(self) -> int:
@@ -470,6 +482,10 @@ class _TreeCodegen:
         return namespace["_decide_many" if many else "_decide"]
 
 
+MAX_COORDINATE = 1e100
+"""The largest k-NN point coordinate a library may hold (squared distances stay finite)."""
+
+
 class KNNTransition(TransitionFunction):
     """k-nearest-neighbors over training points embedded by :func:`encode_for_distance`.
 
@@ -511,6 +527,9 @@ class KNNTransition(TransitionFunction):
             raise LearnError(f"knn points must have {width} coordinates")
         if not all(0 <= c < len(self.classes) for c in self.labels):
             raise LearnError("knn label out of range")
+        if not all(math.isfinite(x) and abs(x) <= MAX_COORDINATE for p in self.points for x in p):
+            raise LearnError(f"knn point coordinates must be finite and at most "
+                             f"{MAX_COORDINATE:g} in size")
         if not 1 <= self.n_neighbors <= len(self.points):
             raise LearnError("knn n_neighbors must be between 1 and the number of points")
         if self.weights not in ("uniform", "distance"):

@@ -8,7 +8,9 @@ infinities are refused, since they are not JSON.
 from __future__ import annotations
 
 import json
+import math
 import os
+import stat
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -38,38 +40,89 @@ def dumps_compact(obj: Any) -> str:
         raise LearnError(f"cannot write as JSON: {exc}") from None
 
 
+MAX_DEPTH = 64
+"""How deeply arrays and objects may nest in a JSON file hitab reads (its own nest < 10)."""
+
+MAX_FILE_BYTES = 256 * 1024 * 1024
+"""The largest JSON file hitab reads."""
+
+
 def _refuse_constant(name: str) -> Any:
     raise ValueError(f"{name} is not valid JSON")
 
 
-def loads_strict(text: str, source: str = "<text>") -> Any:
-    """Parse JSON text, refusing NaN/Infinity; errors name `source` and the line and column.
+def _finite_float(text: str) -> float:
+    x = float(text)
+    if not math.isfinite(x):
+        raise ValueError(f"the number {text[:30]} is out of range")
+    return x
+
+
+def loads_strict(text: str, source: str = "<text>", max_depth: int = MAX_DEPTH) -> Any:
+    """Parse JSON text, refusing NaN/Infinity, numbers out of float range and nesting deeper
+    than `max_depth`; errors name `source` and the line and column.
 
     Raises:
         LearnError: the text is not valid JSON.
     """
     try:
-        return json.loads(text, parse_constant=_refuse_constant)
+        value = json.loads(text, parse_constant=_refuse_constant, parse_float=_finite_float)
     except json.JSONDecodeError as exc:
         raise LearnError(
             f"{source}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})"
         ) from None
+    except RecursionError:
+        raise LearnError(f"{source}: JSON nested more than {max_depth} levels deep") from None
     except ValueError as exc:
         raise LearnError(f"{source}: not valid JSON ({exc})") from None
+    if nesting_depth(value, max_depth) > max_depth:
+        raise LearnError(f"{source}: JSON nested more than {max_depth} levels deep")
+    return value
+
+
+def nesting_depth(value: Any, stop: int = MAX_DEPTH) -> int:
+    """How deeply lists and dicts nest in `value` (a scalar is 0), counted up to `stop` + 1
+    without recursion."""
+    deepest = 0
+    todo = [(value, 1)]
+    while todo:
+        v, d = todo.pop()
+        if isinstance(v, dict):
+            v = list(v.values())
+        elif not isinstance(v, list):
+            continue
+        deepest = max(deepest, d)
+        if d > stop:
+            return d
+        todo.extend((x, d + 1) for x in v if isinstance(x, (list, dict)))
+    return deepest
 
 
 def read_json(path: str | os.PathLike[str]) -> Any:
     """Read and parse a JSON file; every failure is a LearnError naming the file."""
     p = Path(path)
-    try:
-        data = p.read_bytes()
-    except OSError as exc:
-        raise LearnError(f"{p}: cannot read ({exc.strerror or exc})") from None
+    data = read_bounded(p, MAX_FILE_BYTES, LearnError)
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise LearnError(f"{p}: not UTF-8 text (byte {exc.start})") from None
     return loads_strict(text, str(p))
+
+
+def read_bounded(path: Path, limit: int, error: type[Exception] = LearnError) -> bytes:
+    """The bytes of regular file `path`, at most `limit` of them: a larger file, a folder, a
+    device or a pipe raises `error` naming the file (and never blocks or reads forever)."""
+    try:
+        st = os.stat(path)
+        if not stat.S_ISREG(st.st_mode):
+            raise error(f"{path}: not a regular file")
+        with open(path, "rb") as fh:
+            data = fh.read(limit + 1)
+    except OSError as exc:
+        raise error(f"{path}: cannot read ({exc.strerror or exc})") from None
+    if len(data) > limit:
+        raise error(f"{path}: larger than {limit} bytes, the most hitab reads")
+    return data
 
 
 def write_atomic(path: str | os.PathLike[str], text: str) -> Path:

@@ -42,13 +42,60 @@ _FIELDS = {
 }
 
 
+MAX_NAME = 128
+"""Characters in an automaton name (it is a file name, and file systems allow 255 bytes)."""
+
+MAX_TREE_DEPTH = 1000
+"""How deep a stored decision tree may be (explaining one walks every root-to-leaf path)."""
+
+
 def check_name(name: Any) -> str:
     """Validate an automaton name usable as a file name (letters, digits, ``_``, ``-``)."""
+    if isinstance(name, str) and len(name) > MAX_NAME:
+        raise LearnError(f"an automaton name has at most {MAX_NAME} characters "
+                         f"(this one has {len(name)})")
     if not isinstance(name, str) or not _NAME.match(name):
         raise LearnError(
             f"{name!r} is not a valid automaton name (letters, digits, _ and -, not starting with a digit)"
         )
     return name
+
+
+def _names(v: Any) -> bool:
+    return isinstance(v, list) and all(isinstance(x, str) for x in v)
+
+
+def check_structure(st: dict[str, Any]) -> None:
+    """Validate an entry's `structure`: its states (name, behavior, type, bindings,
+    continuous), declared states, automaton, kind, params and features."""
+    states = st.get("states", [])
+    if not isinstance(states, list):
+        raise LearnError("structure.states must be a list of states")
+    for i, s in enumerate(states):
+        where = f"structure.states[{i}]"
+        if not isinstance(s, dict):
+            raise LearnError(f"{where} must be an object")
+        for key in ("name", "behavior"):
+            if not isinstance(s.get(key), str) or not s.get(key):
+                raise LearnError(f"{where}.{key} must be a name")
+        if not isinstance(s.get("type", ""), str):
+            raise LearnError(f"{where}.type must be a string")
+        if not isinstance(s.get("continuous", False), bool):
+            raise LearnError(f"{where}.continuous must be true or false")
+        if not _text_map(s.get("bindings", {})):
+            raise LearnError(f"{where}.bindings must map parameter names to values")
+    for key in ("declared_states", "features"):
+        if key in st and not _names(st[key]):
+            raise LearnError(f"structure.{key} must be a list of names")
+    for key in ("automaton", "kind"):
+        if key in st and not isinstance(st[key], str):
+            raise LearnError(f"structure.{key} must be a name")
+    if "params" in st and not _text_map(st["params"]):
+        raise LearnError("structure.params must map parameter names to target sets")
+
+
+def _text_map(v: Any) -> bool:
+    return isinstance(v, dict) and all(isinstance(x, str) for x in v.values())
 
 
 def _plain(obj: Any, what: str) -> Any:
@@ -206,6 +253,7 @@ class LibraryEntry:
         for key in ("structure", "settings", "transitions", "samples"):
             if not isinstance(d[key], dict):
                 raise LearnError(f"{key} must be an object")
+        check_structure(d["structure"])
         if not isinstance(d["features"], list):
             raise LearnError("features must be a list")
         features = []
@@ -234,6 +282,10 @@ class LibraryEntry:
                 raise LearnError(f"transitions.{state}: {exc}") from None
             if tf.features != tuple(features):
                 raise LearnError(f"transitions.{state}: its features differ from the automaton's")
+            depth = getattr(tf, "depth", lambda: 0)()
+            if depth > MAX_TREE_DEPTH:
+                raise LearnError(f"transitions.{state}: a tree {depth} levels deep; at most "
+                                 f"{MAX_TREE_DEPTH}")
             tfs[state] = tf
         entry = cls(
             name=d["name"],

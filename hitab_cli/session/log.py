@@ -1,8 +1,9 @@
 """The demonstration log: JSON Lines, one header record then one record per event.
 
 Append-only and flushed (and fsynced) per record, so a crash or Ctrl-C loses nothing that was
-shown. Reading stops at the first truncated or corrupt line, keeps every record before it and
-reports the line number, so a log cut short by a crash still replays.
+shown. Reading validates every record (session/records.py): a truncated last line (a crash) is
+left out with a warning, so a log cut short still replays; any other damage is an error naming
+the line (skipped with a warning under --force).
 """
 
 from __future__ import annotations
@@ -16,10 +17,11 @@ from typing import Any, Iterator
 
 from hitab_cli import __version__
 from hitab_cli.errors import LogError
+from hitab_cli.session.limits import MAX_LOG_BYTES, MAX_RECORD_BYTES
+from hitab_cli.session.records import EVENT_FIELDS, check_header, check_record
 
 LOG_FORMAT = 1
-EVENT_TYPES = ("library", "command", "mode", "switch", "undo", "unlearn", "save", "reset",
-               "dummy", "samples", "end")
+EVENT_TYPES = tuple(EVENT_FIELDS)
 
 
 def spec_digest(paths_and_texts: list[tuple[str, str]]) -> str:
@@ -81,51 +83,91 @@ class LogWriter:
 
 @dataclass
 class LogContents:
-    """A log read back: its header, the whole records, and a warning if it was cut short."""
+    """A log read back: its header, the whole records (and the line of each), and a warning
+    if it was cut short or damaged records were skipped."""
 
     path: Path
     header: dict[str, Any]
     events: list[dict[str, Any]] = field(default_factory=list)
     warning: str | None = None
+    lines: list[int] = field(default_factory=list)
 
     def of_type(self, *types: str) -> Iterator[dict[str, Any]]:
         return (e for e in self.events if e.get("type") in types)
 
+    def numbered(self) -> Iterator[tuple[int, dict[str, Any]]]:
+        """(line number, record) of every event record."""
+        return zip(self.lines or range(2, len(self.events) + 2), self.events)
 
-def read_log(path: str | os.PathLike) -> LogContents:
-    """Read a log; a bad header is an error, a bad later line ends reading with a warning."""
+
+def read_log(path: str | os.PathLike, force: bool = False) -> LogContents:
+    """Read and validate a log. A bad header is an error; a truncated last line (a crash)
+    is left out with a warning; any other bad record is an error naming its line, or with
+    `force` is skipped with a warning."""
+    from hitab_cli.learn.jsonio import read_bounded
+
     p = Path(path)
-    try:
-        data = p.read_bytes()
-    except OSError as exc:
-        raise LogError(f"{p}: cannot read log: {exc.strerror or exc}") from None
+    data = read_bounded(p, MAX_LOG_BYTES, LogError)
     lines = data.split(b"\n")
     if not lines or not lines[0].strip():
         raise LogError(f"{p}:1: empty log (no header record)")
     try:
-        header = json.loads(lines[0].decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise LogError(f"{p}:1: the header is not a JSON record ({exc})") from None
-    if not isinstance(header, dict) or header.get("type") != "header":
-        raise LogError(f"{p}:1: the first record is not a hitab log header")
+        header = _record(lines[0])
+        check_header(header)
+    except ValueError as exc:
+        raise LogError(f"{p}:1: not a hitab log header ({exc})") from None
     if header.get("format") != LOG_FORMAT:
         raise LogError(f"{p}:1: log format {header.get('format')!r} is not supported "
                        f"(this hitab reads format {LOG_FORMAT})")
     out = LogContents(p, header)
     last = len(lines) - 1
+    skipped: list[str] = []
     for i, raw in enumerate(lines[1:], start=2):
         if not raw.strip():
-            if i - 1 == last:
-                break  # final newline
             continue
         try:
-            rec = json.loads(raw.decode("utf-8"))
-            if not isinstance(rec, dict) or not isinstance(rec.get("type"), str):
-                raise ValueError("not an event record")
-        except (UnicodeDecodeError, ValueError) as exc:
-            cut = "truncated" if i - 1 == last and not data.endswith(b"\n") else "corrupt"
-            out.warning = (f"{p}:{i}: {cut} record ({exc.__class__.__name__}); read the "
-                           f"{len(out.events)} whole record(s) before it")
-            break
+            rec = _record(raw)
+            check_record(rec)
+        except ValueError as exc:
+            if i - 1 == last and not data.endswith(b"\n"):
+                out.warning = (f"{p}:{i}: truncated last record ({_short(exc)}); read the "
+                               f"{len(out.events)} whole record(s) before it")
+                break
+            msg = f"{p}:{i}: corrupt record: {_short(exc)}"
+            if not force:
+                raise LogError(msg + " (replay with --force to skip it)") from None
+            skipped.append(msg)
+            continue
         out.events.append(rec)
+        out.lines.append(i)
+    if skipped:
+        note = "; ".join(skipped[:3]) + (f"; and {len(skipped) - 3} more" if len(skipped) > 3
+                                         else "")
+        out.warning = "; ".join(filter(None, [out.warning, f"skipped {len(skipped)} corrupt "
+                                                            f"record(s) (--force): {note}"]))
     return out
+
+
+def _short(exc: Exception) -> str:
+    text = str(exc)
+    return text if len(text) <= 200 else text[:200] + "..."
+
+
+def _record(raw: bytes) -> dict[str, Any]:
+    from hitab_cli.errors import LearnError
+    from hitab_cli.learn.jsonio import loads_strict
+
+    if len(raw) > MAX_RECORD_BYTES:
+        raise ValueError(f"a line of {len(raw)} bytes; a record is at most "
+                         f"{MAX_RECORD_BYTES} bytes")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"not UTF-8 (byte {exc.start})") from None
+    try:
+        rec = loads_strict(text, "record")
+    except LearnError as exc:
+        raise ValueError(str(exc).removeprefix("record: ")) from None
+    if not isinstance(rec, dict):
+        raise ValueError(f"a JSON {type(rec).__name__}, not a record (an object)")
+    return rec

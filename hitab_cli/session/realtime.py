@@ -57,7 +57,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from hitab_cli.errors import HitabError, SessionError
-from hitab_cli.session.teleop import Reply
+from hitab_cli.session.teleop import Reply, check_line
 
 RUNNER_COMMANDS = {
     "pause": "pause                       stop the clock (tick, run and until then step at once)",
@@ -488,6 +488,7 @@ class RealtimeRunner:
             self._stopped = True
             return
         try:
+            text = check_line(p.line)  # too long or not UTF-8: refused before it is read
             words = text.split()
             head = words[0] if words and not text.startswith("#") else ""
             if head in RUNNER_COMMANDS:

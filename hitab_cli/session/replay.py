@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hitab_cli.errors import LogError
+from hitab_cli.errors import LearnError, LogError
 from hitab_cli.hfa.runtime import Program
 from hitab_cli.session.library import Demonstration
 from hitab_cli.session.log import LogContents, read_log, spec_digest
@@ -26,6 +26,7 @@ class ReplayResult:
     demos: dict[str, Demonstration] = field(default_factory=dict)
     saved: list[tuple[str, Path]] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    unsaved: list[str] = field(default_factory=list)
 
     def counts(self) -> list[tuple[str, int, int]]:
         """(automaton, total active samples, user-provided active samples), log order."""
@@ -66,9 +67,24 @@ def check_hash(index: Index, log: LogContents, force: bool) -> str | None:
     return None
 
 
+def unsaved_automata(records) -> list[str]:
+    """Automata whose samples changed after their last `save` record (or that never saved),
+    in the order they were trained."""
+    dirty: dict[str, None] = {}
+    for rec in records:
+        kind, name = rec.get("type"), rec.get("automaton")
+        if kind in ("switch", "undo", "unlearn", "samples") and isinstance(name, str):
+            dirty[name] = None
+        elif kind == "save":
+            dirty.pop(name, None)
+    return list(dirty)
+
+
 def rebuild(log: LogContents, program: Program, library=None, verify: bool = False,
-            spec_hash: str = "", spec_text: str = "") -> ReplayResult:
-    """Replay the log's sample events; save entries where the log saved them."""
+            spec_hash: str = "", spec_text: str = "", save_unsaved: bool = False) -> ReplayResult:
+    """Replay the log's sample events; save entries where the log saved them. The automata
+    with samples the session never saved are listed in `unsaved`; with `save_unsaved` they
+    are written to `library` too (a session killed before its `save` loses nothing)."""
     result = ReplayResult(log)
     if log.warning:
         result.warnings.append(log.warning)
@@ -83,7 +99,7 @@ def rebuild(log: LogContents, program: Program, library=None, verify: bool = Fal
                                         random_state=int(log.header.get("random_state", 0)))
         return demos[name]
 
-    for n, ev in enumerate(log.events, start=2):
+    for n, ev in log.numbered():
         kind = ev.get("type")
         name = ev.get("automaton")
         try:
@@ -91,7 +107,7 @@ def rebuild(log: LogContents, program: Program, library=None, verify: bool = Fal
                 from hitab_cli.learn.samples import SampleSet
 
                 if name in demos:
-                    raise LogError(f"{log.path}: record {n}: starting samples after the start")
+                    raise LogError(f"{log.path}:{n}: starting samples after the start")
                 demos[name] = Demonstration(program.automaton(name),
                                             SampleSet.from_data(ev["samples"]),
                                             random_state=int(log.header.get("random_state", 0)))
@@ -100,7 +116,7 @@ def rebuild(log: LogContents, program: Program, library=None, verify: bool = Fal
                 new = d.switch(ev["from"], tuple(ev["features"]), ev["to"],
                                corrective=bool(ev.get("corrective")))
                 if verify and [s.id for s in new] != list(ev.get("samples", [])):
-                    raise LogError(f"{log.path}: record {n}: replay made samples "
+                    raise LogError(f"{log.path}:{n}: replay made samples "
                                    f"{[s.id for s in new]}, the log recorded "
                                    f"{ev.get('samples')}")
             elif kind == "mode" and ev.get("mode") == "test":
@@ -113,7 +129,7 @@ def rebuild(log: LogContents, program: Program, library=None, verify: bool = Fal
                 d.build()
                 deleted = [c.sample.id for c in report.culprits if c.noise]
                 if verify and deleted != list(ev.get("deleted", [])):
-                    raise LogError(f"{log.path}: record {n}: unlearning deleted {deleted}, the "
+                    raise LogError(f"{log.path}:{n}: unlearning deleted {deleted}, the "
                                    f"log recorded {ev.get('deleted')}")
             elif kind == "save":
                 d = demo(name)
@@ -122,15 +138,25 @@ def rebuild(log: LogContents, program: Program, library=None, verify: bool = Fal
                     path = library.save(entry)
                     result.saved.append((entry.name, path))
         except (KeyError, TypeError) as exc:
-            raise LogError(f"{log.path}: record {n} ({kind}) is missing {exc}") from None
+            raise LogError(f"{log.path}:{n}: the {kind} record is missing {exc}") from None
+        except LearnError as exc:
+            raise LogError(f"{log.path}:{n}: the {kind} record does not fit the spec: "
+                           f"{exc}") from None
+    result.unsaved = [a for a in unsaved_automata(log.events)
+                      if a in demos and demos[a].samples.active()]
+    if save_unsaved and library is not None:
+        for name in result.unsaved:
+            entry = demos[name].entry(None, spec_hash, spec_text)
+            result.saved.append((entry.name, library.save(entry)))
     return result
 
 
 def load_for_replay(path: str | Path, spec: str | None = None, force: bool = False):
-    """Read a log and the spec it names; returns (log, index, warning-or-None)."""
+    """Read a log and the spec it names; returns (log, index, warning-or-None). `force`
+    replays a log whose spec changed and skips its corrupt records (with warnings)."""
     from hitab_cli.spec.check import load_checked
 
-    log = read_log(path)
+    log = read_log(path, force)
     index = load_checked(spec_of_log(log, spec))
     return log, index, check_hash(index, log, force)
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hitab_cli.errors import LogError, SessionError
+from hitab_cli.errors import HitabError, LogError, SessionError
 from hitab_cli.session.episodes import Setup, make_team_world, prepare
 from hitab_cli.session.log import LOG_FORMAT, LogContents, LogWriter, spec_identity
 from hitab_cli.session.teleop import Teleop
@@ -209,16 +209,25 @@ def _resimulate(log: LogContents, index: Index, scratch, library, verify: bool,
     trainer, teleop = session.trainer, session.teleop
     recorded = [e for e in log.events if e.get("type") != "end"]
     problems: list[str] = []
-    for ev in recorded:
+    for i, ev in enumerate(recorded):
         if ev.get("type") != "command":
             continue
         target = int(ev.get("tick", 0))
         while session.world.ticks < target:
             trainer.tick()
+        after = recorded[i + 1] if i + 1 < len(recorded) else {}
+        if after.get("type") == "failed" and after.get("line") == ev["line"]:
+            # it failed while running (a library that could not be written, ...): the
+            # recording goes on without its effects, and so does the replay
+            memory.records += [dict(ev), dict(after)]
+            continue
+        before = len(memory.records)
         try:
             teleop.execute(ev["line"])
-        except SessionError as exc:
-            problems.append(f"tick {target}: {ev['line']!r} was refused on replay: {exc}")
+        except HitabError as exc:
+            if len(memory.records) > before:
+                continue  # it failed while running, and was logged as failed (as recorded)
+            problems.append(f"tick {target}: {ev['line'][:80]!r} was refused on replay: {exc}")
             if verify:
                 raise LogError(problems[-1]) from None
     if library is not None:

@@ -8,11 +8,13 @@ The same path serves stdin, pipes and replay.
 
 from __future__ import annotations
 
+import math
 import shlex
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from hitab_cli.errors import HitabError, SessionError, SpecError
+from hitab_cli.session.limits import MAX_ADVANCE_SECONDS, MAX_LINE, UNTIL_DEFAULT_SECONDS
 from hitab_cli.session.trainer import Trainer
 from hitab_cli.spec.index import suggest
 
@@ -40,7 +42,8 @@ COMMANDS = {
     "help": "help                        this list",
     "quit": "quit                        end the session (end of input does too)",
 }
-UNTIL_LIMIT = 60.0
+UNTIL_LIMIT = UNTIL_DEFAULT_SECONDS
+MAX_SEED = 2**32 - 1
 
 
 @dataclass
@@ -68,12 +71,18 @@ class Teleop:
 
     # ------------------------------------------------------------------ entry point
     def execute(self, line: str) -> Reply:
-        text = line.strip()
+        """Check and run one line. A command refused by its checks is not logged; one that
+        fails while running is logged, then logged as `failed`, so the log replays."""
+        text = check_line(line)
         if not text or text.startswith("#"):
             return Reply()
         cmd = self._parse(text)
         self.trainer._log("command", line=text)
-        return cmd.apply()
+        try:
+            return cmd.apply()
+        except HitabError as exc:
+            self.trainer._log("failed", line=text, error=str(exc))
+            raise
 
     def state_names(self) -> list[str]:
         return list(self.trainer.adef.states)
@@ -113,15 +122,16 @@ class Teleop:
             return _Command("test", lambda: self._mode("test"))
         if head == "tick":
             n = self._number(args, 1, int, "tick [N]")
-            if n < 1:
-                raise SessionError("tick needs a positive number of ticks")
+            most = self.max_ticks()
+            if not 1 <= n <= most:
+                raise SessionError(f"tick needs a number of ticks from 1 to {most} "
+                                   f"({MAX_ADVANCE_SECONDS:g} s): tick [N]")
             return _Command("tick", lambda: self._advance(n), True)
         if head == "run":
             if not args:
                 raise SessionError("run needs a time: run SECONDS")
-            secs = self._number(args, None, float, "run SECONDS")
-            if secs <= 0:
-                raise SessionError("run needs a positive number of seconds")
+            secs = self._seconds(self._number(args, None, float, "run SECONDS"),
+                                 "run SECONDS")
             n = max(1, round(secs / t.env.control_dt))
             return _Command("run", lambda: self._advance(n), True)
         if head == "until":
@@ -137,6 +147,9 @@ class Teleop:
             return _Command("unlearn", self._unlearn)
         if head == "reset":
             seed = self._number(args, self.seed, int, "reset [SEED]")
+            if not 0 <= seed <= MAX_SEED:
+                raise SessionError(f"a seed is a whole number from 0 to {MAX_SEED}: "
+                                   f"reset [SEED]")
             return _Command("reset", lambda: self._reset(seed), True)
         if head == "status":
             return _Command("status", self._status)
@@ -210,10 +223,24 @@ class Teleop:
         if len(args) > 1:
             raise SessionError(f"too many arguments: {usage}")
         try:
-            return kind(args[0])
+            value = kind(args[0])
         except ValueError:
-            raise SessionError(f"{args[0]!r} is not a {'whole ' if kind is int else ''}number: "
-                               f"{usage}") from None
+            value = None
+        if value is None or (kind is float and not math.isfinite(value)):
+            what = "finite " if value is not None else "whole " if kind is int else ""
+            raise SessionError(f"{args[0][:40]!r} is not a {what}number: {usage}")
+        return value
+
+    def max_ticks(self) -> int:
+        """The most ticks one advance may make (MAX_ADVANCE_SECONDS of simulated time)."""
+        return max(1, round(MAX_ADVANCE_SECONDS / self.trainer.env.control_dt))
+
+    @staticmethod
+    def _seconds(secs: float, usage: str) -> float:
+        if not 0 < secs <= MAX_ADVANCE_SECONDS:
+            raise SessionError(f"{usage.split()[0]} takes a time above 0 and at most "
+                               f"{MAX_ADVANCE_SECONDS:g} seconds: {usage}")
+        return secs
 
     def _match_state(self, name: str, params: list[str]) -> str | None:
         """The state named `name`, or with PARAM=VALUE words the state of behavior `name` with
@@ -245,10 +272,9 @@ class Teleop:
         t = self.trainer
         limit = UNTIL_LIMIT
         if len(args) >= 2 and args[-2] == "max":
-            try:
-                limit = float(args[-1])
-            except ValueError:
-                raise SessionError(f"{args[-1]!r} is not a number: until EVENT max SECONDS") from None
+            limit = self._seconds(self._number(args[-1:], None, float,
+                                               "until EVENT max SECONDS"),
+                                  "until EVENT max SECONDS")
             args = args[:-2]
         if not args:
             raise SessionError("until needs an event: done, failed, change, a state, or a "
@@ -286,7 +312,8 @@ class Teleop:
             cond = parse_condition(text)
         except SpecError as exc:
             d = exc.diagnostics[0]
-            raise SessionError(f"not an event or condition: {text!r} ({d.message})") from None
+            shown = text if len(text) <= 80 else text[:77] + "..."
+            raise SessionError(f"not an event or condition: {shown!r} ({d.message})") from None
         index = t.program.index
         kind = t.agent.kind
         names = index.feature_names(kind)
@@ -424,3 +451,18 @@ class Teleop:
         shown = behavior + (f"({', '.join(f'{k}={v}' for k, v in bindings.items())})"
                             if bindings else "")
         return Reply(f"{agent} now runs {shown}")
+
+
+def check_line(line: str) -> str:
+    """A teleop line, stripped; a line too long or not UTF-8 text is refused (SessionError)."""
+    if len(line) > MAX_LINE:
+        raise SessionError(f"the line is longer than {MAX_LINE} characters: not read")
+    text = line.strip()
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        bad = ord(text[exc.start])
+        byte = f"byte 0x{bad - 0xDC00:02x}" if 0xDC80 <= bad <= 0xDCFF else f"U+{bad:04X}"
+        raise SessionError(f"the line is not UTF-8 text ({byte} at column {exc.start + 1}): "
+                           f"not read") from None
+    return text

@@ -7,7 +7,9 @@ for common mistakes (lark's `match_examples`).
 from __future__ import annotations
 
 import functools
+import math
 import os
+import stat
 from importlib import resources
 from pathlib import Path
 
@@ -16,6 +18,9 @@ from hitab_cli.spec import model as m
 from hitab_cli.spec.diagnostics import Diagnostic, error
 
 MAX_SPEC_BYTES = 4 * 1024 * 1024
+MAX_NESTING = 100
+"""How deeply a spec's syntax may nest (conditions inside `not`, `and`, `or`, parentheses)."""
+_SPEC_LEVELS = 12  # the levels a condition sits under in a file (automaton, from, when, ...)
 
 # Friendly names for terminals a user may be told were expected.
 _TERMINAL_NAMES = {
@@ -101,11 +106,18 @@ def read_source(path: str | os.PathLike) -> str:
     p = Path(path)
     span = m.Span(str(path), 1, 1, 1, 1)
     try:
-        size = p.stat().st_size
-        if size > MAX_SPEC_BYTES:
+        st = p.stat()
+        if stat.S_ISDIR(st.st_mode):
+            raise IsADirectoryError
+        if not stat.S_ISREG(st.st_mode):
+            raise SpecError("not a file", [error(
+                "E002", "not a regular file (a device, pipe or socket); specs are files", span)])
+        with open(p, "rb") as fh:
+            data = fh.read(MAX_SPEC_BYTES + 1)
+        if len(data) > MAX_SPEC_BYTES:
             raise SpecError("file too large", [error(
-                "E002", f"file is {size} bytes; specs are limited to {MAX_SPEC_BYTES} bytes", span)])
-        data = p.read_bytes()
+                "E002", f"file is over {MAX_SPEC_BYTES} bytes; specs are limited to "
+                        f"{MAX_SPEC_BYTES} bytes", span)])
     except SpecError:
         raise
     except IsADirectoryError:
@@ -141,6 +153,7 @@ def parse_text(text: str, path: str = "<string>") -> m.SpecFile:
         tree = parser.parse(text, start="start")
     except UnexpectedInput as exc:
         raise SpecError("syntax error", [_syntax_diagnostic(exc, text, path)]) from None
+    _check_nesting(tree, path)
     return _ToModel(path, text).transform(tree)
 
 
@@ -152,7 +165,25 @@ def parse_condition(text: str, path: str = "<condition>") -> m.Condition:
         tree = get_parser().parse(text, start="condition")
     except UnexpectedInput as exc:
         raise SpecError("syntax error", [_syntax_diagnostic(exc, text, path)]) from None
+    _check_nesting(tree, path)
     return _ToModel(path, text).condition(tree)
+
+
+def _check_nesting(tree, path: str) -> None:
+    """Refuse (E001) a parse tree nested deeper than MAX_NESTING levels, so that nothing
+    after the parser (which walks trees recursively) can run out of stack."""
+    from lark import Tree
+
+    todo = [(tree, 1)]
+    while todo:
+        node, depth = todo.pop()
+        if depth > MAX_NESTING + _SPEC_LEVELS:
+            meta = node.meta
+            line, col = getattr(meta, "line", 1), getattr(meta, "column", 1)
+            raise SpecError("nested too deeply", [error(
+                "E001", f"nested more than {MAX_NESTING} levels deep (a condition inside "
+                        f"not/and/or, ...): split it up", m.Span(path, line, col, line, col + 1))])
+        todo.extend((c, depth + 1) for c in node.children if isinstance(c, Tree))
 
 
 def _expected_names(exc) -> list[str]:
@@ -361,7 +392,7 @@ class _ToModel:
             elif data == "unit":
                 unit = str(c.children[0])
             else:  # NUMBER after 'period'
-                period = float(c)
+                period = self._number(c, c)
         return m.FeatureType(t.data, low=low, high=high, unit=unit, period=period, span=span)
 
     def derived_feature(self, t):
@@ -516,7 +547,7 @@ class _ToModel:
                 else:
                     subs.append(m.SubBinding(None, str(k.children[0]), self.span(k)))
             elif k.data == "per_squads":
-                per = float(k.children[0])
+                per = self._number(k.children[0], k.children[0])
             else:
                 runs = self.ref(k)
         return m.ControllerInst(str(kids[0]), str(kids[1]), tuple(subs), runs, self.span(c),
@@ -527,7 +558,16 @@ class _ToModel:
     def quantity(self, t) -> m.Quantity:
         number = t.children[0]
         unit = str(t.children[1].children[0]) if len(t.children) > 1 else None
-        return m.Quantity(float(number), unit, self.span(t))
+        return m.Quantity(self._number(number, t), unit, self.span(t))
+
+    def _number(self, tok, node) -> float:
+        """A NUMBER token's value; one beyond the range of floats is an error (E107)."""
+        x = float(tok)
+        if not math.isfinite(x):
+            raise SpecError("number out of range", [error(
+                "E107", f"the number {str(tok)[:30]} is out of range (not a finite number)",
+                self.span(node))])
+        return x
 
     def value(self, t) -> m.Value:
         data = getattr(t, "data", None)

@@ -528,7 +528,7 @@ def test_hostile_library_file_is_data(tmp_path):
 
     tfs = build_transitions(ss, features, ["Start", "Go", "Stop"])
     assert isinstance(tfs["Start"], TreeTransition)
-    entry = LibraryEntry.create("Evil", "Bot", {"states": {}}, features, ss, tfs)
+    entry = LibraryEntry.create("Evil", "Bot", {"states": []}, features, ss, tfs)
     doc = entry.to_data()
     doc["transitions"]["Start"]["classes"] = [EVIL[0], EVIL[3]]
     lib = Library(tmp_path)

@@ -26,7 +26,7 @@ FEATURES = [
 ]
 STATES = ["Start", "ForwardFast", "CorrectLeft", "Stop", "Done", "Unused"]
 STRUCTURE = {
-    "states": {s: {"behavior": s} for s in STATES},
+    "states": [{"name": s, "behavior": s} for s in STATES],
     "start": "Start",
     "parameters": [],
 }

@@ -186,8 +186,12 @@ def test_a_truncated_log_keeps_the_records_before_it(tmp_path):
     # a corrupt line in the middle
     bad = lines[:2] + ["{not json"] + lines[2:]
     path.write_text("\n".join(bad) + "\n", encoding="utf-8")
-    log = read_log(path)
-    assert "corrupt" in log.warning and ":3:" in log.warning and len(log.events) == 1
+    with pytest.raises(LogError, match=r":3: corrupt record.*--force"):
+        read_log(path)
+    # --force skips it, with a warning, and keeps every record after it
+    log = read_log(path, force=True)
+    assert "corrupt" in log.warning and ":3:" in log.warning
+    assert len(log.events) == len(lines) - 1
 
 
 def test_log_header_errors(tmp_path):
