@@ -88,7 +88,13 @@ def _load_file(path: Path, files: list[m.SpecFile], diags: list[Diagnostic],
     files.append(spec)
     for use in spec.uses:
         target = (path.parent / use.path)
-        if not target.is_file():
+        try:
+            found = target.is_file()
+        except (OSError, ValueError) as exc:  # a name too long, a NUL byte in it
+            diags.append(error("E112", f"cannot use {use.path[:80]!r}: "
+                                       f"{getattr(exc, 'strerror', None) or exc}", use.span))
+            continue
+        if not found:
             diags.append(error("E112", f"used file {use.path!r} not found "
                                        f"(looked in {str(path.parent) or '.'})", use.span))
             continue

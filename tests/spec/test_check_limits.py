@@ -81,3 +81,11 @@ def test_numbers_beyond_float_range_are_errors(tmp_path):
     assert r.returncode == 1 and "Traceback" not in out
     assert "fast.hitab:11:" in out and "error[E107]: the number 1e400 is out of range" in out
     assert "angle.hitab:11:" in out and out.count("is out of range") == 2
+
+
+def test_a_use_of_a_name_too_long_for_the_file_system_is_a_diagnostic(tmp_path):
+    (tmp_path / "long.hitab").write_text(f'use "{"x" * 300}.hitab"\nworld boxpush {{ seed = 1 }}\n')
+    r = check("long.hitab", cwd=tmp_path)
+    out = r.stdout + r.stderr
+    assert r.returncode == 1 and "Traceback" not in out and "internal error" not in out
+    assert "long.hitab:1:1: error[E112]: cannot use 'xxx" in out and "too long" in out
