@@ -124,8 +124,8 @@ class Teleop:
             n = self._number(args, 1, int, "tick [N]")
             most = self.max_ticks()
             if not 1 <= n <= most:
-                raise SessionError(f"tick needs a number of ticks from 1 to {most} "
-                                   f"({MAX_ADVANCE_SECONDS:g} s): tick [N]")
+                raise SessionError(f"tick needs a positive number of ticks, at most {most} "
+                                   f"({MAX_ADVANCE_SECONDS:g} s of simulated time): tick [N]")
             return _Command("tick", lambda: self._advance(n), True)
         if head == "run":
             if not args:

@@ -163,4 +163,4 @@ def test_a_huge_advance_in_a_log_is_refused_on_replay_not_run(recorded, tmp_path
     damaged(recorded, tmp_path, edit)
     r = replay(tmp_path, "--verify")
     assert r.returncode == 1 and "Traceback" not in r.stderr
-    assert "'tick 100000000000' was refused on replay: tick needs a number of ticks" in r.stderr
+    assert "'tick 100000000000' was refused on replay: tick needs a positive number of ticks, at most 36000" in r.stderr

@@ -103,8 +103,9 @@ def test_generated_specs_parse_and_check_without_crashing(workdir, text):
         spec = parse_text(text, "gen.hitab")
     except SpecError as exc:
         # Lexically ambiguous text can still fail (e.g. `a = 1 m = 2`, where `m` lexes
-        # as a unit): that must be a syntax diagnostic, never a crash.
-        assert [d.code for d in exc.diagnostics] == ["E001"]
+        # as a unit): that must be a syntax diagnostic (or E107 for a number beyond the
+        # range of floats, such as 1e309), never a crash.
+        assert [d.code for d in exc.diagnostics] in (["E001"], ["E107"])
         for d in exc.diagnostics:
             check_span(d, {"gen.hitab": text})
     else:
