@@ -130,7 +130,9 @@ class TreeTransition(TransitionFunction):
         except (TypeError, ValueError, OverflowError) as exc:
             raise LearnError(f"tree node arrays must hold integers and numbers ({exc})") from None
         self._validate()
-        self._leaf_name = [self.classes[c] if c >= 0 else "" for c in self.label]
+        # a leaf's class is checked; an inner node's label is never read (any number)
+        self._leaf_name = [self.classes[c] if f < 0 else "" for f, c in zip(self.feature,
+                                                                            self.label)]
         self._fast: Callable[[Sequence[Any]], str] | None = None
         self._fast_many: Callable[[Sequence[Sequence[Any]]], list[str]] | None = None
 

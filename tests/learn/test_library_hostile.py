@@ -127,3 +127,15 @@ def test_a_hand_edited_file_in_export_dot_is_an_error_not_a_traceback(tmp_path):
     r = hitab("export-dot", "lib", cwd=tmp_path)
     assert r.returncode == 1 and "Traceback" not in r.stderr
     assert "PushBox.json: structure.states[0].bindings" in r.stderr
+
+
+def test_an_inner_node_label_beyond_any_index_is_harmless(tmp_path):
+    # found by the fuzz suite: the label of a node that tests a feature is never read
+    doc = demo_entry().to_data()
+    nodes = doc["transitions"]["ForwardFast"]["nodes"]
+    inner = nodes["feature"].index(next(f for f in nodes["feature"] if f >= 0))
+    nodes["label"][inner] = 2**63
+    (tmp_path / "PushBox.json").write_text(json.dumps(doc))
+    tf = Library(tmp_path).load("PushBox").transition_functions()["ForwardFast"]
+    assert tf.decide(("true", 0.1, 2.0)) == demo_entry().transition_functions()[
+        "ForwardFast"].decide(("true", 0.1, 2.0))
