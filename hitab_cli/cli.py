@@ -371,7 +371,7 @@ def replay(
             counts = {n: t for n, t, _ in result.counts()}
             err.print("[yellow]warning:[/] unsaved samples: " + ", ".join(
                 f"{n} ({counts.get(n, 0)} samples)" for n in result.unsaved)
-                + f" changed after the session's last save; recover them with: hitab replay "
+                + " the session did not save; recover them with: hitab replay "
                   f"{log} --no-sim --library DIR --save-unsaved")
     else:
 
@@ -420,9 +420,9 @@ def _unsaved_after_resim(trainer, log_data, lib, save_unsaved: bool, log, out, e
         out.print(f"saved {entry.name} -> {lib.save(entry)}")
     else:
         err.print(f"[yellow]warning:[/] unsaved samples: {name} "
-                  f"({len(trainer.demo.samples.active())} samples) changed after the "
-                  f"session's last save; recover them with: hitab replay {log} --no-sim "
-                  f"--library DIR --save-unsaved")
+                  f"({len(trainer.demo.samples.active())} samples) the session did not "
+                  f"save; recover them with: hitab replay {log} --no-sim --library DIR "
+                  f"--save-unsaved")
 
 
 def _resimulate_with_frames(log_data, index, lib, verify, frames, world_url=None, token=None):

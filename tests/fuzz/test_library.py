@@ -99,8 +99,9 @@ def test_hand_edited_library_files(tmp_path, tried):
     def one(which, rnd, news):
         tried("library")
         doc = json.loads(json.dumps(docs[which]))
-        for new in news:
-            _mutate(doc, rnd, new)
+        for new in news:  # each value a copy of its own, so no list can contain itself
+            _mutate(doc, rnd, json.loads(json.dumps(new)))
+            doc = json.loads(json.dumps(doc))
         _use(tmp_path, json.dumps(doc), base)
 
     one()
