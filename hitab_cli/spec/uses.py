@@ -42,6 +42,14 @@ def resolve_use(name: str, base: Path) -> tuple[Path | None, str]:
 
         return None, (f"hitab ships no spec {spec!r}{suggest(spec, shipped)}; shipped: "
                       f"{', '.join(shipped) or '(none in this installation)'}")
+    try:
+        return _find(name, base)
+    except (OSError, ValueError) as exc:  # a name too long for the file system, a NUL byte
+        return None, f"cannot use {name[:80]!r}: {getattr(exc, 'strerror', None) or exc}"
+
+
+def _find(name: str, base: Path) -> tuple[Path | None, str]:
+    """A used file beside the using one, else on the search path."""
     target = base / name
     if target.is_file():
         return target, ""
