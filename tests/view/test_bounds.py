@@ -13,6 +13,8 @@ import urllib.error
 
 import pytest
 
+from hitab_cli.session.limits import MAX_ADVANCE_SECONDS
+
 from hitab_cli.session.realtime import RealtimeRunner
 from hitab_cli.view import ViewServer
 from hitab_cli.view.server import MAX_CONNECTIONS
@@ -112,18 +114,22 @@ def test_half_sent_requests_hold_few_threads_and_time_out(page):
 
 def test_a_huge_step_in_lock_step_does_not_block_the_runner_and_quit_ends_it(page):
     runner, view = page(paused=True, command_wait=0.3)
-    status, reply = post(view.url + "command", {"line": "tick 100000000"})
+    # past the teleop maximum (an hour of simulated time) the step is refused outright
+    refused = runner.command("tick 100000000", "stdin", timeout=5)
+    assert not refused.ok and "at most" in (refused.refused or "")
+    huge = f"tick {round(MAX_ADVANCE_SECONDS / 0.1)}"   # the maximum: an hour at 10 Hz
+    status, reply = post(view.url + "command", {"line": huge})
     assert status == 202 and reply["pending"]
     # the runner still answers the others while it steps
     assert runner.command("features", "stdin", timeout=5).ok
     snap = wait_for(lambda: runner.snapshot()["waiting"] and runner.snapshot())
-    assert snap["waiting"][0]["line"] == "tick 100000000" and snap["paused"]
+    assert snap["waiting"][0]["line"] == huge and snap["paused"]
     t0 = time.monotonic()
     status, reply = post(view.url + "command", {"line": "quit"})
     assert status == 200 and reply["quit"] and time.monotonic() - t0 < 3.0
     assert runner.wait_ended(5)
     snap = runner.snapshot()
-    cut = [r for r in snap["replies"] if r["line"] == "tick 100000000"]
+    cut = [r for r in snap["replies"] if r["line"] == huge]
     assert cut and "cut short" in cut[0]["message"]
 
 
