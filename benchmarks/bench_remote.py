@@ -84,7 +84,7 @@ world.close()
 # The same, with the hand-coded box-pushing team running its automata on the robots.
 TEAM = r"""
 import json, sys, time
-from hitab_cli.remote.commands import attach, connect
+from hitab_cli.session.remote import attach, connect
 from hitab_cli.session.episodes import prepare
 from hitab_cli.spec.check import load_checked
 url, spec, seconds = sys.argv[1], sys.argv[2], float(sys.argv[3])

@@ -243,7 +243,7 @@ def run(
     parallel = workers != 1 or scheduler is not None
     recipe = make_recipe(index, overrides, lib) if parallel else None
     if world_url is not None:
-        from hitab_cli.remote.commands import connect
+        from hitab_cli.session.remote import connect
 
         setup.remote = connect(world_url, token, setup, None, client=f"hitab run {spec.name}")
     seeds = [world_seed] if world_seed is not None else episode_seeds(
@@ -752,7 +752,7 @@ def world_cmd(
 
     from hitab_cli import console
     from hitab_cli.errors import WorldError
-    from hitab_cli.remote.commands import serve
+    from hitab_cli.session.serve import serve
 
     _load_spec(spec)
     server = serve(spec, serve_at, token=token, speed=speed, sets=sets, render=render,

@@ -1,8 +1,10 @@
-"""The code passes the linter: ruff's pyflakes rules (unused imports and variables, undefined
-names, f-strings without placeholders), configured in pyproject.toml."""
+"""The code passes the linters configured in pyproject.toml: ruff's pyflakes rules (unused
+imports and variables, undefined names, f-strings without placeholders), and import-linter's
+contracts (the layers, no import cycles, typer and rich only in the command line)."""
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -16,3 +18,12 @@ def test_ruff_finds_nothing():
                        text=True, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "All checks passed" in r.stdout
+
+
+def test_import_contracts_hold():
+    exe = shutil.which("lint-imports", path=str(Path(sys.executable).parent))
+    assert exe, "lint-imports (import-linter, in the test extras) is not installed"
+    r = subprocess.run([exe, "--no-cache"], cwd=ROOT, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "0 broken" in r.stdout, r.stdout

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Iterable
 
 from hitab_cli.errors import DependencyError, HitabError
+from hitab_cli.learn.features import automaton_features
 from hitab_cli.spec import model as m
 
 GRAPHVIZ_HINT = ("install Graphviz for svg/png output (Debian/Ubuntu: apt-get install graphviz; "
@@ -100,7 +101,7 @@ def graphs_from_spec(program) -> list[Graph]:
                     g.edges.append(Edge(src, dst, format_condition(rule.condition)))
         if adef.learned:
             g.learned = True
-            g.edges.extend(_learned_edges(adef.learned, adef.feature_specs()))
+            g.edges.extend(_learned_edges(adef.learned, automaton_features(adef)))
         out.append(g)
     return out
 

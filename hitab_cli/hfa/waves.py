@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from hitab_cli.hfa.runtime import AtomicInstance, HFAInstance, JointInstance
+from hitab_cli.hfa.instances import AtomicInstance, HFAInstance, JointInstance
 
 if TYPE_CHECKING:
     from hitab_cli.hfa.runtime import Team

@@ -306,3 +306,11 @@ class DistanceScaler:
 def distance(a: Sequence[float], b: Sequence[float]) -> float:
     """Euclidean distance between two embedded vectors."""
     return math.sqrt(math.fsum((x - y) ** 2 for x, y in zip(a, b)))
+
+
+def automaton_features(adef: Any) -> list[FeatureSpec]:
+    """The features of a compiled automaton (`hitab_cli.hfa.runtime.AutomatonDef`) as the
+    learner sees them."""
+    return [FeatureSpec(f.key, f.info.kind, f.info.values if f.info.kind == "categorical"
+                        else (), f.info.period if f.info.kind == "toroidal" else None,
+                        f.info.unit or None) for f in adef.features]

@@ -73,7 +73,7 @@ def make_team_world(setup: Setup, seed: int | None):
     world (`setup.remote`) the team is put in that one, reset with `seed` unless it is None
     (joining a shared world as it is)."""
     if setup.remote is not None:
-        from hitab_cli.remote.commands import attach
+        from hitab_cli.session.remote import attach
 
         return attach(setup, setup.remote, seed)
     from hitab_cli.worlds import AgentSlot, make_world

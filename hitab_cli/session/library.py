@@ -7,6 +7,7 @@ from typing import Any, Sequence
 
 from hitab_cli.errors import LearnError
 from hitab_cli.hfa.runtime import AutomatonDef, Program
+from hitab_cli.learn.features import automaton_features
 
 
 class Demonstration:
@@ -24,7 +25,7 @@ class Demonstration:
         self.random_state = random_state
         self.transitions: dict[str, Any] = {}
         self.last_correction: tuple[str, tuple, str] | None = None
-        self._features = adef.feature_specs()
+        self._features = automaton_features(adef)
 
     @property
     def features(self):

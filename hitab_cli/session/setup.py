@@ -117,7 +117,7 @@ def open_session(index: Index, spec_path: str, automaton: str | None, agent: str
     name = choose_automaton(index, library, automaton)
     member = choose_agent(index, name, agent)
     if world_url is not None:
-        from hitab_cli.remote.commands import connect, robots_under
+        from hitab_cli.session.remote import connect, robots_under
 
         agents = list(dict.fromkeys(robots_under(setup.program, member) + list(claims or ())))
         setup.remote = connect(world_url, token, setup, agents,

@@ -1,111 +1,25 @@
 """What each world offers, as plain data: agent kinds, sensors, actions, placements, parameters.
 
 This module imports nothing heavy, so `hitab check` can validate a spec against the world it
-names without importing pymunk. Each world package exposes a `CATALOG` built from these types.
+names without importing pymunk. Each world package exposes a `CATALOG` built from the types
+in `hitab_cli.worlds.info`.
 """
 
 from __future__ import annotations
 
 import difflib
 import importlib
-from dataclasses import dataclass, field
 from typing import Any
 
 from hitab_cli.errors import WorldError
+from hitab_cli.worlds.info import (ActionInfo, KindInfo, MetricInfo, ParamInfo, SensorInfo,
+                                   WorldCatalog, measure, param, yes_no)
 
-
-@dataclass(frozen=True)
-class SensorInfo:
-    """A sensor an agent kind has; a spec feature reads it with `<- name(args)`.
-
-    `kind` is "categorical", "continuous" or "toroidal"; `values` lists categorical labels
-    (the world returns them as these strings); `unit` is the SI unit the world returns
-    ("m", "rad", "s", "" for counts); `params` names the parameters the sensor takes (their
-    ground values are target names, e.g. `bearing(Ball)`).
-    """
-
-    kind: str
-    unit: str = ""
-    values: tuple[str, ...] = ()
-    params: tuple[str, ...] = ()
-    doc: str = ""
-    range: tuple[float, float] | None = None  # the values it can report, in `unit`
-
-
-@dataclass(frozen=True)
-class ActionInfo:
-    """An actuator primitive; a spec behavior runs it with `<- name(arg = value, ...)`.
-
-    `args` maps each argument to its SI unit ("m/s", "rad/s", "m", "" for a name or count);
-    `oneshot` says the world performs it once per pulse rather than continuously.
-    `params` names arguments whose values are target names (bound behavior parameters).
-    """
-
-    args: dict[str, str] = field(default_factory=dict)
-    oneshot: bool = False
-    params: tuple[str, ...] = ()
-    doc: str = ""
-
-
-@dataclass(frozen=True)
-class KindInfo:
-    """A robot kind a world can simulate."""
-
-    sensors: dict[str, SensorInfo]
-    actions: dict[str, ActionInfo]
-    placements: tuple[str, ...] = ()
-    doc: str = ""
-
-
-@dataclass(frozen=True)
-class ParamInfo:
-    """A world parameter settable from a spec's world block or `--set NAME=VALUE`."""
-
-    default: Any
-    type: type
-    unit: str = ""
-    doc: str = ""
-    low: float | None = None
-    high: float | None = None
-
-
-def param(default, type_, unit="", doc="", low=None, high=None) -> ParamInfo:
-    """Shorthand for a ParamInfo in a world's catalog."""
-    return ParamInfo(default=default, type=type_, unit=unit, doc=doc, low=low, high=high)
-
-
-@dataclass(frozen=True)
-class MetricInfo:
-    """A task metric the world measures over an episode (`World.metrics()`), which a spec's
-    task may name in its conditions: "continuous" in `unit` (SI, "" for a share or a count)
-    or "categorical" with `values` (the world reports a bool as false/true)."""
-
-    kind: str
-    unit: str = ""
-    values: tuple[str, ...] = ()
-    doc: str = ""
-
-
-def measure(unit: str, doc: str) -> MetricInfo:
-    """A continuous metric in `unit`."""
-    return MetricInfo("continuous", unit, doc=doc)
-
-
-def yes_no(doc: str) -> MetricInfo:
-    """A metric that is false or true."""
-    return MetricInfo("categorical", values=("false", "true"), doc=doc)
-
-
-@dataclass(frozen=True)
-class WorldCatalog:
-    """Everything a spec may name in one world."""
-
-    name: str
-    kinds: dict[str, KindInfo]
-    params: dict[str, ParamInfo]
-    targets: dict[str, tuple[str, ...]] = field(default_factory=dict)
-    doc: str = ""
-    metrics: dict[str, MetricInfo] = field(default_factory=dict)
+# The record types live in `hitab_cli.worlds.info`; worlds import them from here too.
+__all__ = ["ActionInfo", "KindInfo", "MetricInfo", "ParamInfo", "SensorInfo", "WorldCatalog",
+           "measure", "param", "yes_no", "WORLD_MODULES", "ENTRY_POINT_GROUP", "plugin_modules",
+           "world_modules", "is_catalog_file", "suggest", "unknown_world", "world_module",
+           "catalog", "coerce_param", "resolve_params"]
 
 
 #: The built-in worlds: name -> the module with `CATALOG` and `make(params, agents)`.
@@ -177,7 +91,7 @@ def catalog(world: str) -> WorldCatalog:
     """The catalog of a world by name, or of a catalog file (a path ending in .json);
     raises WorldError for an unknown world or a bad file."""
     if is_catalog_file(world) and world not in WORLD_MODULES and world not in world_modules():
-        from hitab_cli.worlds.describe import read_catalog
+        from hitab_cli.worlds.describe import read_catalog  # json, only for catalog files
 
         return read_catalog(world)
     cat = getattr(world_module(world), "CATALOG", None)

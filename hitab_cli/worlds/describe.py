@@ -13,8 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from hitab_cli.errors import WorldError
-from hitab_cli.worlds.catalog import (ActionInfo, KindInfo, MetricInfo, ParamInfo, SensorInfo,
-                                      WorldCatalog)
+from hitab_cli.worlds.info import (ActionInfo, KindInfo, MetricInfo, ParamInfo, SensorInfo,
+                                   WorldCatalog)
 
 #: What a catalog document says it is, and the version of its layout.
 FORMAT = "hitab-world-catalog"

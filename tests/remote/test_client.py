@@ -15,7 +15,8 @@ from hitab_cli.hfa.runtime import Program
 from hitab_cli.learn.library import Library
 from hitab_cli.remote.client import (RemoteError, RemoteWorld, WorldGone, robots_under,
                                      subscriptions_for)
-from hitab_cli.remote.commands import attach, connect, serve
+from hitab_cli.session.remote import attach, connect
+from hitab_cli.session.serve import serve
 from hitab_cli.remote.server import WorldServer
 from hitab_cli.session.episodes import prepare
 from hitab_cli.session.log import LogWriter, read_log, spec_identity
@@ -230,7 +231,7 @@ def test_a_client_that_hangs_has_its_robots_stopped_within_the_time_out():
 
 SERVE = r"""
 import sys
-from hitab_cli.remote.commands import serve
+from hitab_cli.session.serve import serve
 server = serve(sys.argv[1], address=sys.argv[2], speed=20.0, client_timeout=5.0)
 print("serving", server.url, flush=True)
 server.wait(60)

@@ -9,7 +9,7 @@ import time
 import pytest
 
 from hitab_cli.remote.client import RemoteError, RemoteWorld
-from hitab_cli.remote.commands import attach, connect
+from hitab_cli.session.remote import attach, connect
 from hitab_cli.session.episodes import prepare
 from hitab_cli.spec.check import load_checked
 from tests.remote import PY, ROOT, Raw, check_schema, start_listening, stop_process

@@ -10,7 +10,8 @@ import time
 
 from hitab_cli.hfa.runtime import Program
 from hitab_cli.learn.library import Library
-from hitab_cli.remote.commands import connect, serve
+from hitab_cli.session.remote import connect
+from hitab_cli.session.serve import serve
 from hitab_cli.session.episodes import make_team_world, prepare, run_episode
 from hitab_cli.session.log import LogWriter, read_log, spec_identity
 from hitab_cli.session.replay import check_hash, rebuild

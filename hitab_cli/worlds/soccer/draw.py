@@ -24,11 +24,10 @@ def _arc(cx: float, cy: float, r: float, a0: float, a1: float, n: int = 12):
 
 
 def draw_world(world: Any, labels: dict[str, str], size: int):
-    """A PIL image of `world` (a SoccerWorld) with `labels` (agent id -> text) beside robots."""
-    from hitab_cli.worlds.soccer.sim import BODY_SIZE, FOOT_Y, POST_RADIUS
-
+    """A PIL image of `world` (a SoccerWorld's `view()`) with `labels` (agent id -> text)
+    beside robots."""
     p = world.params
-    hx, hy = world._half
+    hx, hy = world.half
     depth = p["goal.depth"]
     pad = max(0.6, depth + 0.2)
     canvas = draw.Canvas((-hx - pad, -hy - pad, hx + pad, hy + pad), size, background=GRASS)
@@ -44,7 +43,7 @@ def draw_world(world: Any, labels: dict[str, str], size: int):
         x0, x1 = sx * hx, sx * (hx + depth)
         canvas.polygon([(x0, -gw), (x1, -gw), (x1, gw), (x0, gw)], outline=colour, width=lw)
         for sy in (1.0, -1.0):
-            canvas.circle((x0, sy * gw), POST_RADIUS, fill=colour)
+            canvas.circle((x0, sy * gw), world.post_radius, fill=colour)
     for name, (x, y) in world.locations.items():
         if name not in ("Center", "PenaltyMark"):
             canvas.circle((x, y), 0.02, outline=LINE)
@@ -57,11 +56,11 @@ def draw_world(world: Any, labels: dict[str, str], size: int):
         cone = _arc(x, y, near, th - half, th + half) + _arc(x, y, far, th + half, th - half)
         canvas.polygon(cone, outline=CONE_UP if r.vision.tilt == UP else CONE_DOWN)
         c, s = math.cos(th), math.sin(th)
-        lx, ly = BODY_SIZE[0] / 2, BODY_SIZE[1] / 2
+        lx, ly = world.body_size[0] / 2, world.body_size[1] / 2
         corners = [(x + c * a - s * b, y + s * a + c * b)
                    for a, b in ((lx, ly), (-lx, ly), (-lx, -ly), (lx, -ly))]
         canvas.polygon(corners, fill=ROBOT, outline=LINE)
-        for foot in (FOOT_Y, -FOOT_Y):
+        for foot in (world.foot_y, -world.foot_y):
             fx, fy = x + c * lx - s * foot, y + s * lx + c * foot
             canvas.circle((fx, fy), 0.012, fill=LINE)
         canvas.line([(x, y), (x + 0.2 * c, y + 0.2 * s)], fill=(255, 60, 60), width=max(1, lw))
@@ -69,6 +68,6 @@ def draw_world(world: Any, labels: dict[str, str], size: int):
         if not text.startswith(f"{rid}:") and text != rid:
             text = f"{rid}: {text}"
         canvas.text((x, y - 0.13), text, fill=(255, 255, 255), anchor="ma")
-    bx, by = world._ball_xy()
-    canvas.circle((bx, by), max(world._ball_r, 0.03), fill=BALL, outline=(0, 0, 0))
+    bx, by = world.ball_xy
+    canvas.circle((bx, by), max(world.ball_radius, 0.03), fill=BALL, outline=(0, 0, 0))
     return canvas.image

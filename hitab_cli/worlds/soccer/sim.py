@@ -89,6 +89,22 @@ class _Robot:
         return float(p.x), float(p.y), float(self.body.angle)
 
 
+@dataclass(frozen=True, slots=True)
+class FieldView:
+    """What a picture of the soccer world reads (`SoccerWorld.view`): the field, the ball and
+    the robots (each with its `pose` and `vision`), and the robots' and posts' sizes."""
+
+    params: dict[str, Any]
+    half: tuple[float, float]           # half the field's length and width
+    locations: dict[str, tuple[float, float]]
+    robots: dict[str, _Robot]
+    ball_xy: tuple[float, float]
+    ball_radius: float
+    body_size: tuple[float, float] = BODY_SIZE
+    foot_y: float = FOOT_Y
+    post_radius: float = POST_RADIUS
+
+
 class SoccerWorld(World):
     """Kid-size humanoids, a ball and two goals; penalty kicks and set plays."""
 
@@ -750,4 +766,9 @@ class SoccerWorld(World):
 
         if self.space is None:
             raise WorldError("the world has not been reset yet")
-        return draw_world(self, labels or {}, size)
+        return draw_world(self.view(), labels or {}, size)
+
+    def view(self) -> FieldView:
+        """The world as a picture reads it, at this moment."""
+        return FieldView(self.params, self._half, self.locations, self.robots,
+                         self._ball_xy(), self._ball_r)
