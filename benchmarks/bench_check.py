@@ -3,13 +3,18 @@ start and a Python that only imports typer, all measured in the same run.
 
 Run: python benchmarks/bench_check.py [--runs N] [PATH ...]
 
-Each command runs N times (default 10) as a subprocess, after one warm-up run; the table
-shows the median, the fastest run, and the median as a multiple of the two baselines.
+Each command runs N times (default 10) as a subprocess, after one warm-up run, the commands
+taking turns round by round (so a busy machine slows them alike); the table shows the median,
+the fastest run, and the median as a multiple of the two baselines; the last line the ratio
+the start-up is held to: median `hitab check` over median `import typer` (at most 2.5).
+The commands run with Python's bytecode cache on (as an installed package has it), even where
+PYTHONDONTWRITEBYTECODE is set, so no run compiles hitab's sources.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import statistics
 import subprocess
@@ -18,6 +23,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
 
 
 def hitab_command() -> list[str]:
@@ -27,16 +33,26 @@ def hitab_command() -> list[str]:
     return [exe] if exe else [sys.executable, "-m", "hitab_cli"]
 
 
-def wall_times(cmd: list[str], runs: int) -> list[float]:
-    subprocess.run(cmd, cwd=ROOT, capture_output=True)  # warm-up: caches, .pyc files
-    out = []
+def timed(cmd: list[str]) -> float:
+    """Wall time of one run of `cmd`."""
+    start = time.perf_counter()
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, env=ENV)
+    took = time.perf_counter() - start
+    if proc.returncode not in (0, 1):
+        raise SystemExit(f"{' '.join(cmd)} failed ({proc.returncode}):\n"
+                         f"{proc.stderr.decode(errors='replace')}")
+    return took
+
+
+def wall_times(cmds: list[list[str]], runs: int) -> list[list[float]]:
+    """`runs` wall times of each command, after a warm-up run of each (caches, .pyc files);
+    the commands take turns, so load on the machine falls on all of them alike."""
+    for cmd in cmds:
+        timed(cmd)
+    out: list[list[float]] = [[] for _ in cmds]
     for _ in range(runs):
-        start = time.perf_counter()
-        proc = subprocess.run(cmd, cwd=ROOT, capture_output=True)
-        out.append(time.perf_counter() - start)
-        if proc.returncode not in (0, 1):
-            raise SystemExit(f"{' '.join(cmd)} failed ({proc.returncode}):\n"
-                             f"{proc.stderr.decode(errors='replace')}")
+        for times, cmd in zip(out, cmds):
+            times.append(timed(cmd))
     return out
 
 
@@ -51,7 +67,8 @@ def main(argv: list[str] | None = None) -> None:
         ('python -c "import typer"', [sys.executable, "-c", "import typer"]),
         (f"hitab check {' '.join(args.paths)}", [*hitab_command(), "check", *args.paths]),
     ]
-    results = [(label, wall_times(cmd, args.runs)) for label, cmd in rows]
+    times = wall_times([cmd for _, cmd in rows], args.runs)
+    results = [(label, t) for (label, _), t in zip(rows, times)]
     base = statistics.median(results[0][1])
     typer_base = statistics.median(results[1][1])
 
@@ -63,6 +80,8 @@ def main(argv: list[str] | None = None) -> None:
         med = statistics.median(times)
         print(f"{label:<34} {med * 1000:>10.1f} {min(times) * 1000:>9.1f} "
               f"{med / base:>8.2f} {med / typer_base:>8.2f}")
+    ratio = statistics.median(results[2][1]) / typer_base
+    print(f"{results[2][0]} / import typer (medians): {ratio:.2f} (target <= 2.5)")
 
 
 if __name__ == "__main__":

@@ -1158,11 +1158,57 @@ from hitab_cli import cli_worlds  # noqa: E402 - the `worlds` command lives in i
 cli_worlds.register(app)
 
 
+def check_arguments(argv: list[str]) -> tuple[list[Path], bool, CheckFormat, bool] | None:
+    """The arguments of `hitab check` (paths, --strict, --format, --quiet) when `argv` is a
+    plain check call that needs no parser; else None, and typer parses it. This keeps typer's
+    parameter coercion (which imports pydantic) off the start-up of `hitab check`; the tests
+    hold it to typer's parse of the same arguments."""
+    if not argv or argv[0] != "check":
+        return None
+    paths: list[Path] = []
+    strict = quiet = False
+    fmt = CheckFormat.text
+    rest = iter(argv[1:])
+    for arg in rest:
+        if arg == "--strict":
+            strict = True
+        elif arg in ("--quiet", "-q"):
+            quiet = True
+        elif arg == "--format" or arg.startswith("--format="):
+            value = arg.partition("=")[2] if "=" in arg else next(rest, None)
+            if value not in CheckFormat._value2member_map_:
+                return None
+            fmt = CheckFormat(value)
+        elif not arg or arg.startswith("-"):
+            return None  # help, an unknown option, `-`, `--`: typer says what it means
+        else:
+            paths.append(Path(arg))
+    return (paths, strict, fmt, quiet) if paths else None
+
+
+def _run_check(args: tuple[list[Path], bool, CheckFormat, bool]) -> None:
+    """Run `check` as typer's standalone mode would: its Exit is the exit status, an interrupt
+    exits 130, a closed pipe 1."""
+    try:
+        check(*args)
+    except typer.Exit as exc:
+        sys.exit(exc.exit_code)
+    except KeyboardInterrupt:
+        sys.exit(130)
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        sys.exit(1)
+    sys.exit(0)
+
+
 def main() -> None:
     """Console entry point: run the app; library errors become one clear line, never a traceback."""
     from hitab_cli.errors import HitabError
 
     try:
+        fast = check_arguments(sys.argv[1:])
+        if fast is not None:
+            _run_check(fast)
         app()
     except HitabError as exc:
         sys.stderr.write(f"hitab: error: {exc}\n")

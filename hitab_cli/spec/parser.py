@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import functools
 import os
-from importlib import resources
 from pathlib import Path
 
 from hitab_cli.errors import SpecError
@@ -74,10 +73,12 @@ _EXAMPLES = {
 
 
 def grammar_path() -> Path:
-    """The grammar shipped inside the installed package, else the source tree's `grammar/`."""
-    packaged = resources.files("hitab_cli").joinpath("grammar/hitab.lark")
+    """The grammar shipped inside the installed package, else the source tree's `grammar/`.
+    (The package is installed as files, so its folder is this file's parent's: no
+    `importlib.resources` on the start-up of `hitab check`.)"""
+    packaged = Path(__file__).resolve().parents[1] / "grammar" / "hitab.lark"
     if packaged.is_file():
-        return Path(str(packaged))
+        return packaged
     return Path(__file__).resolve().parents[2] / "grammar" / "hitab.lark"
 
 
@@ -132,8 +133,10 @@ def parse_file(path: str | os.PathLike) -> m.SpecFile:
     return parse_text(read_source(path), str(path))
 
 
+@functools.lru_cache(maxsize=64)
 def parse_text(text: str, path: str = "<string>") -> m.SpecFile:
-    """Parse spec text into the model; raises SpecError carrying a syntax diagnostic."""
+    """Parse spec text into the model; raises SpecError carrying a syntax diagnostic. The
+    model is frozen, so a file several specs use (`hitab check specs/`) is parsed once."""
     from lark.exceptions import UnexpectedInput
 
     parser = get_parser()
