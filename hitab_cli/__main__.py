@@ -1,3 +1,3 @@
-from hitab_cli.cli import main
+from hitab_cli.entry import main
 
 main()

@@ -5,7 +5,6 @@ print the result. Heavy modules (numpy, scikit-learn, pymunk) are imported insid
 
 from __future__ import annotations
 
-import os
 import sys
 from enum import Enum
 from pathlib import Path
@@ -14,6 +13,8 @@ from typing import List, Optional
 import typer
 
 from hitab_cli import __version__
+from hitab_cli.cli_check import CheckFormat, run_check
+from hitab_cli.console import guarded
 
 app = typer.Typer(
     name="hitab",
@@ -23,12 +24,6 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
-
-
-class CheckFormat(str, Enum):
-    text = "text"
-    json = "json"
-    github = "github"
 
 
 def _version(value: bool) -> None:
@@ -43,22 +38,6 @@ def _root(version: bool = typer.Option(False, "--version", callback=_version, is
     """Train teams of robots by demonstration."""
 
 
-def _spec_files(paths: list[Path]) -> tuple[list[Path], list[str]]:
-    files: list[Path] = []
-    missing: list[str] = []
-    for p in paths:
-        if p.is_dir():
-            found = sorted(p.rglob("*.hitab"))
-            if not found:
-                missing.append(f"{p}: no *.hitab files in this folder")
-            files.extend(found)
-        elif p.exists():
-            files.append(p)
-        else:
-            missing.append(f"{p}: no such file or folder")
-    return files, missing
-
-
 @app.command()
 def check(
     paths: List[Path] = typer.Argument(..., help="Spec files, or folders searched for *.hitab."),
@@ -71,51 +50,7 @@ def check(
 
     Exit status: 0 clean, 1 errors (or warnings with --strict), 2 usage or unreadable file.
     """
-    from dataclasses import replace
-
-    from hitab_cli import console
-    from hitab_cli.spec.check import load
-    from hitab_cli.spec.diagnostics import ERROR
-
-    files, missing = _spec_files(paths)
-    for msg in missing:
-        console.write(f"hitab check: {msg}", err=True)
-    if missing and not files:
-        raise typer.Exit(2)
-    all_diags = []
-    sources: dict[str, str] = {}
-    unreadable = False
-    for f in files:
-        result = load(f)
-        sources.update(result.sources)
-        for d in result.diagnostics:
-            if d.code == "E002" and d.span.file == str(f):
-                unreadable = True
-            if strict and not d.is_error:
-                d = replace(d, severity=ERROR)
-            all_diags.append(d)
-    all_diags = list(dict.fromkeys(all_diags))
-    errors = sum(1 for d in all_diags if d.is_error)
-    warnings = len(all_diags) - errors
-    if fmt is CheckFormat.json:
-        console.write(console.diagnostics_json(all_diags, [str(f) for f in files]))
-    elif fmt is CheckFormat.github:
-        for d in all_diags:
-            console.write(console.format_github(d))
-    else:
-        for d in all_diags:
-            console.write(console.format_text(d, sources))
-        if not quiet:
-            n = len(files)
-            what = f"{n} spec file{'s' if n != 1 else ''}"
-            if errors or warnings:
-                console.write(f"{what} checked: {errors} error{'s' if errors != 1 else ''}, "
-                              f"{warnings} warning{'s' if warnings != 1 else ''}")
-            else:
-                console.write(f"{what} checked: no problems")
-    if unreadable or missing:
-        raise typer.Exit(2)
-    raise typer.Exit(1 if errors else 0)
+    raise typer.Exit(run_check(paths, strict, fmt, quiet))
 
 
 def _load_spec(spec: Path):
@@ -1158,72 +1093,11 @@ from hitab_cli import cli_worlds  # noqa: E402 - the `worlds` command lives in i
 cli_worlds.register(app)
 
 
-def check_arguments(argv: list[str]) -> tuple[list[Path], bool, CheckFormat, bool] | None:
-    """The arguments of `hitab check` (paths, --strict, --format, --quiet) when `argv` is a
-    plain check call that needs no parser; else None, and typer parses it. This keeps typer's
-    parameter coercion (which imports pydantic) off the start-up of `hitab check`; the tests
-    hold it to typer's parse of the same arguments."""
-    if not argv or argv[0] != "check":
-        return None
-    paths: list[Path] = []
-    strict = quiet = False
-    fmt = CheckFormat.text
-    rest = iter(argv[1:])
-    for arg in rest:
-        if arg == "--strict":
-            strict = True
-        elif arg in ("--quiet", "-q"):
-            quiet = True
-        elif arg == "--format" or arg.startswith("--format="):
-            value = arg.partition("=")[2] if "=" in arg else next(rest, None)
-            if value not in CheckFormat._value2member_map_:
-                return None
-            fmt = CheckFormat(value)
-        elif not arg or arg.startswith("-"):
-            return None  # help, an unknown option, `-`, `--`: typer says what it means
-        else:
-            paths.append(Path(arg))
-    return (paths, strict, fmt, quiet) if paths else None
-
-
-def _run_check(args: tuple[list[Path], bool, CheckFormat, bool]) -> None:
-    """Run `check` as typer's standalone mode would: its Exit is the exit status, an interrupt
-    exits 130, a closed pipe 1."""
-    try:
-        check(*args)
-    except typer.Exit as exc:
-        sys.exit(exc.exit_code)
-    except KeyboardInterrupt:
-        sys.exit(130)
-    except BrokenPipeError:
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        sys.exit(1)
-    sys.exit(0)
-
-
 def main() -> None:
-    """Console entry point: run the app; library errors become one clear line, never a traceback."""
-    from hitab_cli.errors import HitabError
-
-    try:
-        fast = check_arguments(sys.argv[1:])
-        if fast is not None:
-            _run_check(fast)
-        app()
-    except HitabError as exc:
-        sys.stderr.write(f"hitab: error: {exc}\n")
-        for d in getattr(exc, "diagnostics", [])[:20]:
-            sys.stderr.write(f"  {d.span}: {d.severity}[{d.code}]: {d.message}\n")
-        sys.exit(1)
-    except KeyboardInterrupt:
-        sys.stderr.write("hitab: interrupted\n")
-        sys.exit(130)
-    except Exception as exc:  # noqa: BLE001 - last resort: no traceback for users
-        if os.environ.get("HITAB_DEBUG"):
-            raise
-        sys.stderr.write(f"hitab: internal error: {type(exc).__name__}: {exc}\n"
-                         f"(set HITAB_DEBUG=1 to see the traceback, and please report it)\n")
-        sys.exit(3)
+    """Run the typer app (every command), library errors made one clear line. The `hitab`
+    console script is `hitab_cli.entry.main`, which runs a plain check without typer first;
+    installs made before it name this one."""
+    guarded(app)
 
 
 if __name__ == "__main__":

@@ -6,8 +6,9 @@ Only the CLI layer imports this (and rich); the library returns data.
 from __future__ import annotations
 
 import json
+import os
 import sys
-from typing import Iterable
+from typing import Callable, Iterable
 
 from hitab_cli.spec.diagnostics import Diagnostic
 
@@ -334,3 +335,26 @@ def penalty_table(stats: dict, tests: dict, paper: dict, title: str):
         t.add_row(name, f"{st.kicked}/{st.runs}", str(st.goals), mean, vs,
                   f"{p[0]:.2f} +/- {p[1]:.2f}" if p else "-")
     return t
+
+
+def guarded(run: Callable[[], object]) -> None:
+    """Call `run`; a HitabError, an interrupt or an internal error ends the process with a
+    clear message and status (1, 130, 3) instead of a traceback."""
+    from hitab_cli.errors import HitabError
+
+    try:
+        run()
+    except HitabError as exc:
+        sys.stderr.write(f"hitab: error: {exc}\n")
+        for d in getattr(exc, "diagnostics", [])[:20]:
+            sys.stderr.write(f"  {d.span}: {d.severity}[{d.code}]: {d.message}\n")
+        sys.exit(1)
+    except KeyboardInterrupt:
+        sys.stderr.write("hitab: interrupted\n")
+        sys.exit(130)
+    except Exception as exc:  # noqa: BLE001 - last resort: no traceback for users
+        if os.environ.get("HITAB_DEBUG"):
+            raise
+        sys.stderr.write(f"hitab: internal error: {type(exc).__name__}: {exc}\n"
+                         f"(set HITAB_DEBUG=1 to see the traceback, and please report it)\n")
+        sys.exit(3)

@@ -1,5 +1,6 @@
-"""`hitab check` starts fast: a plain check call is parsed without typer's parameter coercion
-(which imports pydantic), and that parse agrees with typer's on every call it takes."""
+"""`hitab check` starts fast: a plain check call is parsed and run without typer (whose
+parameter coercion imports pydantic), and that parse agrees with typer's on every call it
+takes."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from pathlib import Path
 import pytest
 import typer
 
-from hitab_cli import cli
+from hitab_cli import cli, cli_check
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -53,28 +54,28 @@ def typer_parse(argv: list[str]) -> tuple:
 
 @pytest.mark.parametrize("argv", PLAIN, ids=" ".join)
 def test_plain_check_calls_parse_as_typer_parses_them(argv):
-    fast = cli.check_arguments(argv)
+    fast = cli_check.check_arguments(argv)
     assert fast is not None
     assert list(fast) == list(typer_parse(argv))
-    assert isinstance(fast[2], cli.CheckFormat)
+    assert isinstance(fast[2], cli_check.CheckFormat)
 
 
 @pytest.mark.parametrize("argv", NOT_PLAIN, ids=lambda a: " ".join(a) or "(none)")
 def test_other_calls_are_left_to_typer(argv):
-    assert cli.check_arguments(argv) is None
+    assert cli_check.check_arguments(argv) is None
 
 
-def test_check_starts_without_pydantic_or_rich():
+def test_check_starts_without_typer_pydantic_or_rich():
     code = """
 import sys
 sys.argv = ["hitab", "check", "--strict", "specs"]
-import hitab_cli.cli as cli
+import hitab_cli.entry as entry
 try:
-    cli.main()
+    entry.main()
 except SystemExit as exc:
     code = exc.code
-loaded = sorted(m for m in ("pydantic", "rich", "importlib.metadata", "numpy", "sklearn",
-                            "pymunk", "numba") if m in sys.modules)
+loaded = sorted(m for m in ("typer", "pydantic", "rich", "importlib.metadata", "numpy",
+                            "sklearn", "pymunk", "numba") if m in sys.modules)
 print("loaded:", loaded, "exit:", code)
 """
     proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,

@@ -299,6 +299,8 @@ class ControllerDecl:
 
 @dataclass(frozen=True)
 class Compare:
+    """`feature op value`: `Distance < 1 m`, `Mode == Kick`."""
+
     feature: Ref
     op: str
     value: Value
@@ -307,6 +309,8 @@ class Compare:
 
 @dataclass(frozen=True)
 class InInterval:
+    """`feature in [low, high)`: the interval's ends closed or open."""
+
     feature: Ref
     low: Quantity
     low_closed: bool
@@ -317,6 +321,8 @@ class InInterval:
 
 @dataclass(frozen=True)
 class InSet:
+    """`feature in {A, B}`: one of the listed values."""
+
     feature: Ref
     values: tuple[Value, ...]
     span: Span
@@ -332,6 +338,8 @@ class Truthy:
 
 @dataclass(frozen=True)
 class Always:
+    """`always`: a condition that holds on every tick."""
+
     span: Span
 
 
@@ -346,18 +354,24 @@ class Within:
 
 @dataclass(frozen=True)
 class And:
+    """`a and b and ...`: every item holds."""
+
     items: tuple["Condition", ...]
     span: Span
 
 
 @dataclass(frozen=True)
 class Or:
+    """`a or b or ...`: some item holds."""
+
     items: tuple["Condition", ...]
     span: Span
 
 
 @dataclass(frozen=True)
 class Not:
+    """`not a`: the item does not hold."""
+
     item: "Condition"
     span: Span
 

@@ -1,0 +1,23 @@
+# pre-commit hooks of this project (https://pre-commit.com): pip install pre-commit, then
+# `pre-commit install` once in a checkout. They run the project's own tools from your
+# environment (pip install -e ".[test]"), so the versions are the ones the tests use.
+repos:
+  - repo: local
+    hooks:
+      - id: ruff
+        name: ruff (the linter the test suite runs)
+        entry: ruff check
+        language: system
+        types: [python]
+      - id: import-contracts
+        name: import-linter (the layers and no import cycles)
+        entry: lint-imports
+        language: system
+        pass_filenames: false
+        files: ^hitab_cli/.*\.py$
+      - id: hitab-check-specs
+        name: hitab check --strict specs/
+        entry: hitab check --strict specs/
+        language: system
+        pass_filenames: false
+        files: ^(specs/.*\.hitab|grammar/.*|hitab_cli/(spec|worlds)/.*)$
