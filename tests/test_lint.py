@@ -27,3 +27,16 @@ def test_import_contracts_hold():
                        timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "0 broken" in r.stdout, r.stdout
+
+
+def test_the_slow_list_names_tests_that_exist():
+    from tests.conftest import SLOW_FILES, SLOW_TESTS, is_slow
+
+    for prefix in SLOW_FILES:
+        assert (ROOT / prefix).exists(), f"tests/conftest.py lists {prefix}, which is gone"
+    for nodeid in SLOW_TESTS:
+        path, _, name = nodeid.partition("::")
+        text = (ROOT / path).read_text(encoding="utf-8")
+        assert f"def {name}(" in text, f"tests/conftest.py lists {nodeid}, which is gone"
+        assert is_slow(nodeid + "[case]")
+    assert not is_slow("tests/test_lint.py::test_ruff_finds_nothing")
