@@ -12,13 +12,13 @@ from __future__ import annotations
 
 from hitab_cli.learn.c45 import C45Learner
 from hitab_cli.learn.classifiers import (
-    CLASSIFIERS,
     KNNLearner,
     TreeLearner,
     build_transitions,
-    check_settings,
     fit_state,
 )
+from hitab_cli.learn.training import check_settings
+from hitab_cli.spec.classifiers import CLASSIFIERS
 from hitab_cli.learn.compiled import (
     C45Transition,
     ConstantTransition,

@@ -42,6 +42,7 @@ from hitab_cli.errors import LearnError
 from hitab_cli.learn.compiled import C45Transition, ConstantTransition, TransitionFunction
 from hitab_cli.learn.features import Encoder, FeatureSpec
 from hitab_cli.learn.samples import Sample
+from hitab_cli.learn.training import check_settings, sorted_training
 from hitab_cli.spec.classifiers import with_defaults
 
 SMALL = 1e-6
@@ -522,17 +523,13 @@ class C45Learner:
 
     def __init__(self, features: Sequence[FeatureSpec], settings: Mapping[str, Any] | None = None,
                  max_depth: int = MAX_DEPTH) -> None:
-        from hitab_cli.learn.classifiers import check_settings
-
         self.features = tuple(features)
         self.max_depth = max_depth
         self.settings = with_defaults("c45", check_settings("c45", settings))
 
     def fit(self, samples: Sequence[Sample]) -> "C45Learner":
         """Fit on `samples` (at least one)."""
-        from hitab_cli.learn.classifiers import _sorted_training
-
-        raw, _, labels = _sorted_training(Encoder(self.features), samples)
+        raw, _, labels = sorted_training(Encoder(self.features), samples)
         if not raw:
             raise LearnError("cannot fit c45 without samples")
         self.classes_ = sorted(set(labels))

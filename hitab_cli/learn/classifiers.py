@@ -29,48 +29,14 @@ from hitab_cli.learn.compiled import (
 )
 from hitab_cli.learn.features import DistanceScaler, Encoder, FeatureSpec
 from hitab_cli.learn.samples import Sample, SampleSet
-from hitab_cli.spec.classifiers import (
-    CLASSIFIER_SETTINGS,
-    CLASSIFIERS,
-    settings_problems,
-    with_defaults,
-)
+from hitab_cli.learn.training import check_settings, sorted_training
+from hitab_cli.spec.classifiers import CLASSIFIER_SETTINGS, with_defaults
 
 #: Settings of each classifier: :data:`hitab_cli.spec.classifiers.CLASSIFIER_SETTINGS`, the
 #: table the spec checker reads too.
 TREE_SETTINGS = frozenset(CLASSIFIER_SETTINGS["tree"])
 KNN_SETTINGS = frozenset(CLASSIFIER_SETTINGS["knn"])
 C45_SETTINGS = frozenset(CLASSIFIER_SETTINGS["c45"])
-
-
-def check_settings(classifier: str, settings: Mapping[str, Any] | None) -> dict[str, Any]:
-    """Validate the classifier name, its setting names and values; return the settings as a dict.
-
-    Raises:
-        LearnError: unknown classifier or settings (all named), or a bad value.
-    """
-    settings = dict(settings or {})
-    problems = settings_problems(classifier, settings)
-    if problems:
-        if classifier in CLASSIFIERS and not problems[0].startswith("unknown"):
-            raise LearnError(f"{classifier} settings rejected: {'; '.join(problems)}")
-        raise LearnError(problems[0])
-    return settings
-
-
-def _sorted_training(
-    encoder: Encoder, samples: Sequence[Sample]
-) -> tuple[list[tuple[Any, ...]], list[list[float]], list[str]]:
-    rows = []
-    for s in samples:
-        try:
-            enc = encoder.encode(s.features)
-        except LearnError as exc:
-            raise LearnError(f"sample {s.id} ({s.state} -> {s.next_state}): {exc}") from None
-        rows.append((enc, s.next_state, s.features))
-    # Content order, not insertion order: the same samples always fit the same model.
-    rows.sort(key=lambda r: (r[0], r[1]))
-    return [r[2] for r in rows], [r[0] for r in rows], [r[1] for r in rows]
 
 
 class TreeLearner:
@@ -89,7 +55,7 @@ class TreeLearner:
     def fit(self, samples: Sequence[Sample]) -> "TreeLearner":
         """Fit on `samples`; sets `estimator_` (the sklearn tree) and `transition_`."""
         encoder = Encoder(self.features)
-        _, X, y = _sorted_training(encoder, samples)
+        _, X, y = sorted_training(encoder, samples)
         if not X:
             raise LearnError("cannot fit a tree without samples")
         try:
@@ -155,7 +121,7 @@ class KNNLearner:
 
     def fit(self, samples: Sequence[Sample]) -> "KNNLearner":
         """Fit on `samples`; sets `scaler_` and `transition_`."""
-        raw, _, y = _sorted_training(Encoder(self.features), samples)
+        raw, _, y = sorted_training(Encoder(self.features), samples)
         if not raw:
             raise LearnError("cannot fit knn without samples")
         self.scaler_ = DistanceScaler(self.features).fit(raw)
@@ -187,7 +153,7 @@ def fit_state(
     labels = {s.next_state for s in samples}
     if len(labels) == 1:
         # Still encode every sample so bad feature values are reported here too.
-        _sorted_training(Encoder(features), samples)
+        sorted_training(Encoder(features), samples)
         return ConstantTransition(labels.pop(), features)
     if classifier == "tree":
         return TreeLearner(features, settings, random_state).fit(samples).transition_

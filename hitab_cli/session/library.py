@@ -8,6 +8,7 @@ from typing import Any, Sequence
 
 from hitab_cli.errors import LearnError
 from hitab_cli.hfa.runtime import AutomatonDef, Program
+from hitab_cli.learn.features import automaton_features
 
 
 @dataclass(frozen=True, slots=True)
@@ -37,7 +38,7 @@ class Demonstration:
         self.random_state = random_state
         self.transitions: dict[str, Any] = {}
         self.last_correction: Correction | None = None
-        self._features = adef.feature_specs()
+        self._features = automaton_features(adef)
 
     @property
     def features(self):

@@ -260,10 +260,10 @@ def compare(datasets, tmp_path):
 
 
 def sorted_samples(learner, samples):
-    from hitab_cli.learn.classifiers import _sorted_training
+    from hitab_cli.learn.training import sorted_training
     from hitab_cli.learn.features import Encoder
 
-    raw, _, labels = _sorted_training(Encoder(learner.features), samples)
+    raw, _, labels = sorted_training(Encoder(learner.features), samples)
     return [Sample(i, "S", r, lab) for i, (r, lab) in enumerate(zip(raw, labels))]
 
 
