@@ -102,6 +102,8 @@ def load_catalog(where: str, token: Optional[str] = None):
         from hitab_cli.remote.client import describe
 
         return describe(where, token=token)
+    if where.endswith(".hitab"):
+        return catalog(spec_world(where))
     if where not in world_modules() and Path(where).is_file():
         from hitab_cli.worlds.describe import read_catalog
 
@@ -109,11 +111,22 @@ def load_catalog(where: str, token: Optional[str] = None):
     return catalog(where)
 
 
+def spec_world(path: str) -> str:
+    """The world a spec file names or declares (an arena is registered by loading it)."""
+    from hitab_cli.errors import WorldError
+    from hitab_cli.spec.check import load_checked
+
+    index = load_checked(path)
+    if index.world is None:
+        raise WorldError(f"{path} names no world")
+    return index.world.name
+
+
 def _check_world(name: str, as_json: bool) -> None:
     from hitab_cli import console
     from hitab_cli.worlds.checker import check_world
 
-    report = check_world(name)
+    report = check_world(spec_world(name) if name.endswith(".hitab") else name)
     if as_json:
         console.write(json.dumps(report.data(), indent=2))
     else:
@@ -124,8 +137,10 @@ def _check_world(name: str, as_json: bool) -> None:
 
 def worlds(
     where: Optional[str] = typer.Argument(None, metavar="[NAME | tcp://HOST:PORT | FILE]",
-                                          help="A world's name, a served world's address, or "
-                                               "a catalog file; none lists the worlds."),
+                                          help="A world's name, a served world's address, a "
+                                               "catalog file, or a spec (.hitab: the world it "
+                                               "names or the arena it declares); none lists "
+                                               "the worlds."),
     as_json: bool = typer.Option(False, "--json", help="Print the catalog as JSON (save it "
                                                        "to name the world by file in a spec)."),
     check: bool = typer.Option(False, "--check", help="Run the world through reset, sense, "

@@ -101,6 +101,7 @@ def _build_index(path: str, files: list[m.SpecFile], diags: list[Diagnostic]) ->
     main = files[0]
     if main.worlds:
         index.world = _world_by_file(main.worlds[0], Path(main.path).parent)
+        index.world = _declared_world(index.world, diags)
         for extra in main.worlds[1:]:
             diags.append(error("E101", "a spec selects one world; this is a second", extra.span))
     if main.teams:
@@ -178,6 +179,24 @@ def _extension_fits(kind: Kind, ext: m.AgentDecl, diags: list[Diagnostic]) -> m.
     return replace(ext, features=tuple(features), behaviors=tuple(behaviors))
 
 
+def _declared_world(decl: m.WorldDecl, diags: list[Diagnostic]) -> m.WorldDecl:
+    """The arena a spec declares, registered as a world (its name becomes `arena@DIGEST`);
+    parts in any other world's block are an error."""
+    from dataclasses import replace
+
+    if decl.name != "arena":
+        for part in decl.parts:
+            diags.append(error("E118", f"world {decl.name!r} is not declared in the spec: only "
+                                       f"'world arena' has parts like {part.kind!r}", part.span))
+        return decl
+    from hitab_cli.spec.arena import arena_of
+    from hitab_cli.worlds.arena import declare
+
+    arena, found = arena_of(decl)
+    diags.extend(found)
+    return replace(decl, name=declare(arena))
+
+
 def _world_by_file(decl: m.WorldDecl, base: Path) -> m.WorldDecl:
     """A world named by a catalog file, with its path made relative to the current folder's
     view of the spec (so the runtime finds the same file); a world name as it is."""
@@ -226,6 +245,8 @@ def _add_members(kind: Kind, decl, diags: list[Diagnostic]) -> None:
 
 def see_worlds(world: str) -> str:
     """The pointer an E110 ("not offered") message ends with."""
+    if world.startswith("arena@"):
+        return "; see: hitab worlds SPEC (the arena this spec declares)"
     return f"; see: hitab worlds {world}"
 
 

@@ -7,7 +7,7 @@ model is a faithful picture of the text; name resolution and meaning live in `ch
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Union
+from typing import Any, Union
 
 BUILTIN_STATES = ("Start", "Done", "Failed", "IncrementCounter", "ResetCounter")
 """States every automaton may use; Start is always present and idles."""
@@ -138,12 +138,34 @@ class Setting:
 
 
 @dataclass(frozen=True)
+class PartProp:
+    """One property of a declared world part: `radius = 0.1 m`, `sensor eye = bearing(...)`
+    (`label` is the optional name between key and `=`; `value` a Value or a Call)."""
+
+    key: str
+    label: str | None
+    value: Any
+    span: Span
+
+
+@dataclass(frozen=True)
+class Part:
+    """A part of a world declared in the spec: `puck pucks { count = 3, radius = 5 cm }`."""
+
+    kind: str
+    name: str
+    props: tuple[PartProp, ...]
+    span: Span
+
+
+@dataclass(frozen=True)
 class WorldDecl:
-    """Which simulated world to run, with parameters."""
+    """Which simulated world to run, with parameters (and, for the arena, its parts)."""
 
     name: str
     settings: tuple[Setting, ...]
     span: Span
+    parts: tuple[Part, ...] = ()
 
 
 @dataclass(frozen=True)

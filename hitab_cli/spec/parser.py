@@ -301,10 +301,26 @@ class _ToModel:
         return "uses", m.Use(_unquote(t.children[0]), self.span(t))
 
     def world_decl(self, t):
-        name, *settings = t.children
+        name, *members = t.children
         name = _unquote(name) if name.type == "STRING" else str(name)
-        return "worlds", m.WorldDecl(name, tuple(self.setting(s) for s in settings),
-                                     self.span(t))
+        settings = tuple(self.setting(s) for s in members if s.data == "setting")
+        parts = tuple(self.part_decl(p) for p in members if p.data == "part_decl")
+        return "worlds", m.WorldDecl(name, settings, self.span(t), parts)
+
+    def part_decl(self, t):
+        kind, name, *props = t.children
+        return m.Part(str(kind), str(name), tuple(self.part_prop(p) for p in props),
+                      self.span(t))
+
+    def part_prop(self, t):
+        key, *rest = t.children
+        label = str(rest.pop(0)) if len(rest) > 1 else None
+        v = rest[0]
+        if getattr(v, "data", None) == "part_call":
+            value = m.Call(str(v.children[0]), self.args(v.children[1]), self.span(v))
+        else:
+            value = self.value(v)
+        return m.PartProp(str(key), label, value, self.span(t))
 
     def setting(self, t):
         key, value = t.children

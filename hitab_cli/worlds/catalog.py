@@ -114,6 +114,16 @@ WORLD_MODULES = {
     "soccer": "hitab_cli.worlds.soccer",
 }
 
+#: Worlds declared in a spec (the arena): registered name -> an object with `CATALOG` and
+#: `make(params, agents)`, like a world module. Filled by the spec checker.
+_declared: dict[str, Any] = {}
+
+
+def declare_world(name: str, world: Any) -> None:
+    """Register a world a spec declares under `name` (same declaration, same name)."""
+    _declared[name] = world
+
+
 #: Entry-point group through which an installed package provides a world.
 ENTRY_POINT_GROUP = "hitab.worlds"
 
@@ -159,6 +169,8 @@ def unknown_world(world: str) -> str:
 
 def world_module(world: str):
     """The module of a world by name (built-in or plugin); raises WorldError if unknown."""
+    if world in _declared:
+        return _declared[world]
     modules = WORLD_MODULES if world in WORLD_MODULES else world_modules()  # no scan needed
     if world not in modules:
         if is_catalog_file(world):
@@ -176,7 +188,8 @@ def world_module(world: str):
 def catalog(world: str) -> WorldCatalog:
     """The catalog of a world by name, or of a catalog file (a path ending in .json);
     raises WorldError for an unknown world or a bad file."""
-    if is_catalog_file(world) and world not in WORLD_MODULES and world not in world_modules():
+    if is_catalog_file(world) and world not in WORLD_MODULES and world not in _declared \
+            and world not in world_modules():
         from hitab_cli.worlds.describe import read_catalog
 
         return read_catalog(world)
