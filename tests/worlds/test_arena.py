@@ -1,0 +1,123 @@
+"""The declared arena: layout without overlaps, determinism per seed, parts at work, pictures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hitab_cli.spec.check import load_checked
+from hitab_cli.worlds import AgentSlot, make_world
+from hitab_cli.worlds.arena import declare
+from hitab_cli.worlds.arena import layout as L
+from hitab_cli.worlds.arena.geometry import footprint, inside, overlap
+
+DATA = Path(__file__).resolve().parents[1] / "data" / "specs" / "valid" / "arena.hitab"
+
+
+def _world(seed: int = 1):
+    index = load_checked(DATA)
+    agents = [AgentSlot("pusher", "Pusher", "left"), AgentSlot("walker", "Walker", "anywhere")]
+    world = make_world(index.world.name, agents)
+    world.reset(seed)
+    return world
+
+
+def _outlines(world):
+    out = []
+    for o in world.objects:
+        out.append(footprint(o.group, tuple(o.body.position), o.body.angle))
+    for r in world.robots.values():
+        out.append(footprint(L.Thing("ball", r.id, {"radius": r.radius}), r.pose[:2]))
+    return out
+
+
+@settings(max_examples=25, deadline=None)
+@given(n_boxes=st.integers(1, 6), n_pucks=st.integers(1, 20), seed=st.integers(0, 10**6),
+       width=st.floats(3.0, 8.0), depth=st.floats(3.0, 8.0))
+def test_random_arenas_lay_out_without_overlaps_and_reset_is_deterministic(
+        n_boxes, n_pucks, seed, width, depth):
+    half = (width / 2, depth / 2)
+    region = (-half[0], -half[1], half[0], half[1])
+    arena = L.Arena((width, depth), 0.5, (
+        L.Thing("box", "boxes", {"count": n_boxes, "region": region, "size": (0.3, 0.2)}),
+        L.Thing("puck", "pucks", {"count": n_pucks, "region": region}),
+        L.Thing("wall", "w", {"from": (0.0, -half[1]), "to": (0.0, -half[1] + 1.0)})),
+        (L.Start("s", {"region": region}),),
+        (L.RobotKind("K", L.Part("body", "diff", {}), (), ()),),
+        names={"boxes": "box", "pucks": "puck", "w": "wall"})
+    world = make_world(declare(arena), [AgentSlot(f"r{i}", "K", "s") for i in range(3)])
+    world.reset(seed)
+    shapes = _outlines(world)
+    wall = footprint(arena.things[2])
+    for i, a in enumerate(shapes):
+        assert inside(a, half)
+        assert not overlap(a, wall)
+        assert not any(overlap(a, b) for b in shapes[i + 1:])
+    first = world.truth()
+    world.reset(seed)
+    assert world.truth() == first
+
+
+def test_same_seed_same_episode_other_seed_other_layout():
+    a, b, c = _world(5), _world(5), _world(6)
+    for w in (a, b, c):
+        w.act("pusher", "push", {})
+        w.act("walker", "fetch", {})
+    for _ in range(30):
+        for w in (a, b, c):
+            w.tick()
+    assert a.truth() == b.truth() and a.metrics() == b.metrics()
+    assert a.read("pusher", "crate_bearing") == b.read("pusher", "crate_bearing")
+    assert a.truth()["objects"] != c.truth()["objects"]
+
+
+def test_push_moves_the_crate_and_metrics_measure_it():
+    w = _world(2)
+    w.act("pusher", "push", {})
+    for _ in range(150):
+        w.tick()
+    m = w.metrics()
+    assert m["crate_travel"] > 0.3
+    assert m["robot_distance"] > 0.5
+    assert m["time"] == 15.0
+
+
+def test_walker_steps_are_one_shot_and_busy():
+    w = _world(3)
+    x0 = w.robots["walker"].pose
+    w.act("walker", "step", {})
+    assert w.busy("walker")
+    for _ in range(4):
+        w.tick()
+    assert not w.busy("walker")
+    moved = ((w.robots["walker"].pose[0] - x0[0]) ** 2 + (w.robots["walker"].pose[1] - x0[1]) ** 2) ** 0.5
+    assert 0.05 < moved < 0.12
+
+
+def test_signal_is_heard_by_the_other_robot():
+    w = _world(4)
+    assert w.read("pusher", "heard") == "none"
+    w.act("pusher", "call", {})
+    # the walker has no signal sensor; the pusher hears the walker (who raised nothing)
+    assert w.read("pusher", "heard") == "none"
+    w.robots["walker"].signal = "help"
+    assert w.read("pusher", "heard") == "help"
+
+
+def test_render_is_at_least_720_px_with_a_legend():
+    w = _world(1)
+    img = w.render({"pusher": "Push / Deliver:Push"}, 480)
+    assert max(img.size) >= 720
+    assert img.size[0] > img.size[1]  # the legend panel beside the floor
+
+
+def test_labels_do_not_overlap():
+    from hitab_cli.worlds.arena.draw import place_labels
+
+    spots = place_labels([(100, 100)] * 5, [(60, 14)] * 5, 800, 600)
+    boxes = [(x, y, x + 60, y + 14) for x, y in spots]
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1:]:
+            assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3])
