@@ -1,16 +1,20 @@
 #!/usr/bin/env python3
-"""A scripted demonstrator for the arena's foraging task (demos/arena/forage.hitab): it trains
-Forage through `hitab train --json`, as a person at the keyboard would, on a world declared in
-the spec (no Python world).
+"""A scripted demonstrator for the arena's two tasks, declared in specs (no Python world): it
+trains through `hitab train --json`, as a person at the keyboard would.
 
-One trip is demonstrated (Seek until AtPuck, Grab, GoHome until AtHome, Drop, Seek again), the
-automaton is tested in a fresh episode until a puck is delivered, and saved.
+- forage (demos/arena/forage.hitab): one robot. One trip is demonstrated (Seek until AtPuck,
+  Grab, GoHome until AtHome, Drop, Seek again), tested in a fresh episode until a puck is
+  delivered, and saved.
+- relay (demos/arena/relay.hitab): a bucket brigade of two robots with behavior signaling.
+  The runner's Run is shown one trip pile -> relay; then the porter's Carry, with the runner
+  running Run: Wait while the runner is still at the relay (its behavior is not Seek), Fetch
+  once it seeks again, Grab, GoHome, Drop, twice.
 
     python demos/arena/demonstrate.py [--out DIR] [--seed N]
 
-OUT defaults to this folder: the log in OUT/logs/, the library in OUT/library/. The same
-command line writes the same log, byte for byte; evaluate with
-`hitab run demos/arena/forage.hitab -l OUT/library -n 20 --seed 1000`.
+OUT defaults to this folder: logs in OUT/logs/{forage,relay}/, libraries in
+OUT/library/{forage,relay}/. The same command line writes the same logs, byte for byte;
+evaluate with `hitab run demos/arena/forage.hitab -l OUT/library/forage -n 20 --seed 1000`.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from hitab_cli.session.jsonclient import TrainClient, TrainClientError
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 SPEC = "demos/arena/forage.hitab"
+RELAY = "demos/arena/relay.hitab"
 
 
 class DemoError(Exception):
@@ -59,32 +64,78 @@ def demonstrate(t: TrainClient, next_seed: int) -> None:
     t.save()
 
 
+def demonstrate_run(t: TrainClient) -> None:
+    """The runner: one trip from the pile to the relay, then seeking again."""
+    t.go("Seek")
+    _until(t, "AtPuck == true", 30.0)
+    t.go("Grab")
+    t.tick()
+    t.go("ToRelay")
+    _until(t, "AtRelay == true", 30.0)
+    t.go("Drop")
+    t.tick()
+    t.go("Seek")
+    _until(t, "AtPuck == true", 30.0)
+    t.save()
+
+
+def demonstrate_carry(t: TrainClient) -> None:
+    """The porter, twice: wait for a puck in the relay and for the runner to leave it."""
+    t.go("Wait")
+    for _ in range(2):
+        _until(t, "PuckWaiting == true", 60.0)
+        if t.features().get("RunnerBehavior") != "Seek":
+            t.go("Wait")  # a puck is there but the runner is too: keep waiting
+            _until(t, "RunnerBehavior == Seek", 10.0)
+        t.go("Fetch")
+        _until(t, "AtPuck == true", 30.0)
+        t.go("Grab")
+        t.tick()
+        t.go("GoHome")
+        _until(t, "AtHome == true", 30.0)
+        t.go("Drop")
+        t.tick()
+        t.go("Wait")
+    t.save()
+
+
+def _provided(samples: dict) -> tuple[int, int]:
+    return (sum(c["provided"] for c in samples.values()),
+            sum(c["total"] for c in samples.values()))
+
+
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description="Train the arena's foraging automaton by scripted "
+    ap = argparse.ArgumentParser(description="Train the arena's demos by scripted "
                                              "demonstration through `hitab train --json`.")
     ap.add_argument("--out", type=Path, default=HERE,
-                    help="writes OUT/logs/Forage.jsonl and OUT/library/ (default: this folder)")
-    ap.add_argument("--seed", type=int, default=1, help="world seed (the test uses seed + 1)")
+                    help="writes OUT/logs/DEMO/*.jsonl and OUT/library/DEMO/ "
+                         "(default: this folder)")
+    ap.add_argument("--seed", type=int, default=1, help="world seed (forage's test: seed + 1)")
+    ap.add_argument("--demo", choices=("forage", "relay", "all"), default="all")
     args = ap.parse_args(argv)
     out = args.out.resolve()
-    library, logs = out / "library", out / "logs"
-    if library.exists():
-        shutil.rmtree(library)
-    library.mkdir(parents=True)
-    logs.mkdir(parents=True, exist_ok=True)
-    started = time.monotonic()
-    t = TrainClient(SPEC, "Forage", "forager", library, logs / "Forage.jsonl", args.seed,
-                    cwd=ROOT)
-    try:
-        demonstrate(t, args.seed + 1)
-        samples = t.close()["samples"]
-    except (TrainClientError, DemoError) as exc:
-        t.kill()
-        print(f"demonstrate.py: {exc}", file=sys.stderr)
-        return 1
-    print(f"Forage: {sum(c['provided'] for c in samples.values())} samples provided, "
-          f"{sum(c['total'] for c in samples.values())} in all "
-          f"({time.monotonic() - started:.1f} s)")
+    plan = {"forage": [(SPEC, "Forage", "forager", lambda t: demonstrate(t, args.seed + 1))],
+            "relay": [(RELAY, "Run", "runner", demonstrate_run),
+                      (RELAY, "Carry", "porter", demonstrate_carry)]}
+    for demo in (plan if args.demo == "all" else [args.demo]):
+        library, logs = out / "library" / demo, out / "logs" / demo
+        if library.exists():
+            shutil.rmtree(library)
+        library.mkdir(parents=True)
+        logs.mkdir(parents=True, exist_ok=True)
+        for spec, automaton, member, show in plan[demo]:
+            started = time.monotonic()
+            t = TrainClient(spec, automaton, member, library, logs / f"{automaton}.jsonl",
+                            args.seed, cwd=ROOT)
+            try:
+                show(t)
+                provided, total = _provided(t.close()["samples"])
+            except (TrainClientError, DemoError) as exc:
+                t.kill()
+                print(f"demonstrate.py: {exc}", file=sys.stderr)
+                return 1
+            print(f"{demo}: {automaton} on {member}: {provided} samples provided, {total} in "
+                  f"all ({time.monotonic() - started:.1f} s)")
     return 0
 
 

@@ -229,6 +229,10 @@ def _check_refs(arena: L.Arena, kind_parts) -> list[Diagnostic]:
                                          f"marker {ref!r}{suggest(ref, arena.names)}", span))
             if part.type == "inside" and ref is not None and ref not in zones:
                 out.append(error("E107", f"inside {part.label!r}: {ref!r} is not a zone", span))
+            for key in ("outside", "within"):
+                if part.props.get(key) is not None and part.props[key] not in zones:
+                    out.append(error("E107", f"{part.type} {part.label!r}: {key} "
+                                             f"{part.props[key]!r} is not a zone", span))
             toward = part.props.get("toward")
             if part.type == "push" and (toward is None or arena.names.get(toward)
                                         not in ("zone", "marker")):

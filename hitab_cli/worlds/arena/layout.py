@@ -90,7 +90,8 @@ _VIEW = {"of": _P(Value.NAME, None, "an object group, zone, marker or `robot` (r
          "fov": _P(Value.ANGLE, 2 * math.pi, "field of view, centred ahead"),
          "range": _P(Value.LENGTH, 10.0, "how far it sees"),
          "dropout": _P(Value.SHARE, 0.0, "chance a reading is lost (seen as nothing)"),
-         "outside": _P(Value.NAME, None, "ignore objects inside this zone (delivered ones)")}
+         "outside": _P(Value.NAME, None, "ignore objects inside this zone (delivered ones)"),
+         "within": _P(Value.NAME, None, "only objects inside this zone")}
 
 #: Sensors: `sensor LABEL = TYPE(...)`.
 SENSORS: dict[str, dict[str, Prop]] = {
@@ -116,7 +117,8 @@ ACTIONS: dict[str, dict[str, Prop]] = {
     "stop": {},
     "goto": {"of": _P(Value.NAME, None, "target (required): group (nearest free one), zone, marker"),
              "speed": _P(Value.SPEED, 0.3),
-             "outside": _P(Value.NAME, None, "ignore objects inside this zone")},
+             "outside": _P(Value.NAME, None, "ignore objects inside this zone"),
+             "within": _P(Value.NAME, None, "only objects inside this zone")},
     "push": {"of": _P(Value.NAME, None, "the object group to push (required; nearest one)"),
              "toward": _P(Value.NAME, None, "where to push it: zone or marker"),
              "speed": _P(Value.SPEED, 0.25)},

@@ -221,8 +221,10 @@ class ArenaWorld(World):
         (cx, cy), (w, d) = zone.get("at"), zone.get("size")
         return abs(point[0] - cx) <= w / 2 and abs(point[1] - cy) <= d / 2
 
-    def _candidates(self, r: _Robot, of: str, outside: str | None):
-        """Points (x, y, radius) the target name `of` stands for, seen from robot `r`."""
+    def _candidates(self, r: _Robot, part: L.Part):
+        """Points (x, y, radius) the part's target `of` stands for, seen from robot `r`:
+        a group's free members (not held; outside/within the zones it names)."""
+        of = part.props.get("of")
         if of == "robot":
             return [(o.body.position.x, o.body.position.y, o.radius)
                     for o in self.robots.values() if o is not r]
@@ -230,10 +232,12 @@ class ArenaWorld(World):
         if kind == "zone" or kind == "marker":
             t = self.arena.thing(of)
             return [(*t.get("at"), 0.0)]
-        zone = self._zones.get(outside) if outside else None
+        out = self._zones.get(part.props.get("outside", ""))
+        within = self._zones.get(part.props.get("within", ""))
         return [(o.body.position.x, o.body.position.y, o.radius) for o in self.objects
                 if o.group.name == of and o.held_by is None
-                and not (zone is not None and self._in_zone(o.body.position, zone))]
+                and not (out is not None and self._in_zone(o.body.position, out))
+                and (within is None or self._in_zone(o.body.position, within))]
 
     def _nearest(self, r: _Robot, part: L.Part, menu, view: bool):
         """(distance, bearing, radius) of the nearest candidate (in view, if `view`), or None."""
@@ -241,7 +245,7 @@ class ArenaWorld(World):
         fov = float(part.get("fov", menu)) if view else 2 * math.pi
         rng_ = float(part.get("range", menu)) if view else math.inf
         best = None
-        for cx, cy, rad in self._candidates(r, part.props.get("of"), part.props.get("outside")):
+        for cx, cy, rad in self._candidates(r, part):
             d = math.hypot(cx - x, cy - y)
             b = _wrap(math.atan2(cy - y, cx - x) - h)
             if d <= rng_ and abs(b) <= fov / 2 + 1e-9 and (best is None or d < best[0]):
