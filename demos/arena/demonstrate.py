@@ -123,10 +123,16 @@ def main(argv: list[str] | None = None) -> int:
             shutil.rmtree(library)
         library.mkdir(parents=True)
         logs.mkdir(parents=True, exist_ok=True)
+        for old in logs.glob("*.jsonl"):
+            old.unlink()
         for spec, automaton, member, show in plan[demo]:
             started = time.monotonic()
-            t = TrainClient(spec, automaton, member, library, logs / f"{automaton}.jsonl",
-                            args.seed, cwd=ROOT)
+            try:
+                t = TrainClient(spec, automaton, member, library, logs / f"{automaton}.jsonl",
+                                args.seed, cwd=ROOT)
+            except TrainClientError as exc:
+                print(f"demonstrate.py: {exc}", file=sys.stderr)
+                return 1
             try:
                 show(t)
                 provided, total = _provided(t.close()["samples"])
