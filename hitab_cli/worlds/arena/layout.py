@@ -109,7 +109,8 @@ SENSORS: dict[str, dict[str, Prop]] = {
     "signal": {"range": _P(Value.LENGTH, 100.0, "how far it hears")},
 }
 
-#: Actions: `action LABEL = TYPE(...)`; `args` of the catalog are the ones a behavior may set.
+#: Actions: `action LABEL = TYPE(...)`, every parameter set in the kind (a behavior runs the
+#: action by its label, with no arguments: another speed is another labelled action).
 ACTIONS: dict[str, dict[str, Prop]] = {
     "drive": {"speed": _P(Value.SPEED, 0.3), "direction": _P(Value.ANGLE, 0.0,
                                                              "walker: relative heading")},
@@ -132,8 +133,6 @@ ACTIONS: dict[str, dict[str, Prop]] = {
                                                      "turn_left or turn_right")},
 }
 ONESHOT = ("kick", "grab", "drop", "raise", "step")
-ACTION_ARGS = {"drive": {"speed": "m/s", "direction": "rad"}, "turn": {"rate": "rad/s"},
-               "goto": {"speed": "m/s"}, "push": {"speed": "m/s"}}
 STEPS = ("forward", "back", "left", "right", "turn_left", "turn_right")
 AXES = ("x", "y", "heading")
 BOOL = ("false", "true")
@@ -263,8 +262,7 @@ def _doc(t: str, part: Part) -> str:
 
 
 def _action_info(a: Part) -> ActionInfo:
-    args = dict(ACTION_ARGS.get(a.type, {}))
-    return ActionInfo(args=args, oneshot=a.type in ONESHOT, doc=_doc(a.type, a))
+    return ActionInfo(oneshot=a.type in ONESHOT, doc=_doc(a.type, a))
 
 
 def metric_names(arena: Arena) -> dict[str, MetricInfo]:

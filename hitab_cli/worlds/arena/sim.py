@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 import random
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import pymunk
@@ -44,7 +44,6 @@ class _Robot:
     sensors: dict[str, L.Part]
     actions: dict[str, L.Part]
     action: L.Part | None = None
-    args: dict[str, Any] = field(default_factory=dict)
     held: _Object | None = None
     signal: str = "none"
     travelled: float = 0.0
@@ -326,9 +325,10 @@ class ArenaWorld(World):
         if part is None:
             raise WorldError(f"{r.kind.name} {agent!r} has no action {action!r}; it has "
                              f"{', '.join(r.actions)}")
-        extra = set(args) - set(L.ACTION_ARGS.get(part.type, {}))
-        if extra:
-            raise WorldError(f"action {action!r} takes no argument {sorted(extra)[0]!r}")
+        if args:
+            raise WorldError(f"action {action!r} takes no arguments (set its parameters in "
+                             f"the kind: action {action} = {part.type}(...)); got "
+                             f"{sorted(args)[0]!r}")
         t = part.type
         if t == "grab":
             self._grab(r, part)
@@ -341,7 +341,7 @@ class ArenaWorld(World):
         elif t == "step":
             self._step(r, part)
         else:
-            r.action, r.args = part, {k: float(v) for k, v in args.items()}
+            r.action = part
 
     def busy(self, agent: str) -> bool:
         return self._robot_of(agent).step_left > 1e-9
@@ -395,7 +395,7 @@ class ArenaWorld(World):
                      "turn_right": (0, 0, -1)}[d]
         r.step_left = dur
         r.step_vel = (vx * length / dur, vy * length / dur, w * (math.pi / 6) / dur)
-        r.action, r.args = None, {}
+        r.action = None
 
     def _command(self, r: _Robot) -> tuple[float, float, float]:
         """The robot-frame velocity (forward, left, turn) its action asks for now."""
@@ -406,15 +406,14 @@ class ArenaWorld(World):
             return 0.0, 0.0, 0.0
         B, A = L.BODIES, L.ACTIONS
         top, turn = float(r.kind.body.get("speed", B)), float(r.kind.body.get("turn", B))
-        speed = min(top, abs(r.args.get("speed", part.get("speed", A) if "speed" in A[part.type]
-                                        else 0.0)))
+        speed = min(top, abs(part.get("speed", A))) if "speed" in A[part.type] else 0.0
         if part.type == "drive":
-            direction = r.args.get("direction", part.get("direction", A))
+            direction = part.get("direction", A)
             if r.kind.body.type == "walker":
                 return speed * math.cos(direction), speed * math.sin(direction), 0.0
             return speed, 0.0, 0.0
         if part.type == "turn":
-            rate = r.args.get("rate", part.get("rate", A))
+            rate = part.get("rate", A)
             return 0.0, 0.0, max(-turn, min(turn, rate))
         if part.type == "goto":
             best = self._nearest(r, part, A, view=False)
