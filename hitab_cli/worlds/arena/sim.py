@@ -32,6 +32,7 @@ class _Object:
     shape: pymunk.Shape
     radius: float
     start: tuple[float, float]
+    decel: float  # floor friction's deceleration, m/s^2
     held_by: str | None = None
 
 
@@ -57,6 +58,31 @@ class _Robot:
         return p.x, p.y, _wrap(self.body.angle)
 
 
+_MASK = (1 << 64) - 1
+
+
+class _Noise:
+    """A small deterministic generator (splitmix64) for one reading's noise and drop-out."""
+
+    __slots__ = ("state",)
+
+    def __init__(self, seed: int) -> None:
+        self.state = seed & _MASK
+
+    def random(self) -> float:
+        """Uniform in [0, 1)."""
+        self.state = (self.state + 0x9E3779B97F4A7C15) & _MASK
+        z = self.state
+        z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK
+        z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK
+        return ((z ^ (z >> 31)) >> 11) / float(1 << 53)
+
+    def gauss(self, mu: float, sigma: float) -> float:
+        """Normal (Box-Muller)."""
+        u = 1.0 - self.random()
+        return mu + sigma * math.sqrt(-2.0 * math.log(u)) * math.cos(2 * math.pi * self.random())
+
+
 class ArenaWorld(World):
     """The world of one declared arena."""
 
@@ -75,6 +101,8 @@ class ArenaWorld(World):
             if a.at is not None and a.at not in starts:
                 raise WorldError(f"the arena has no start {a.at!r}")
         self.kinds = kinds
+        self._keys = {(a.id, p.label): 1 + 1024 * i + j for i, a in enumerate(self.agents)
+                      for j, p in enumerate(kinds[a.kind].sensors)}  # stable noise keys
         self.robots: dict[str, _Robot] = {}
         self.objects: list[_Object] = []
         self.seed = 0
@@ -94,6 +122,8 @@ class ArenaWorld(World):
                 for _ in range(int(t.get("count"))):
                     self.objects.append(self._object(space, t, rng, half, placed))
         self.robots = {}
+        self._shape_robot: dict = {}
+        self._robot_shape: dict = {}
         for i, a in enumerate(self.agents):
             self.robots[a.id] = self._robot(space, a, i, rng, half, placed)
         space.on_collision(CT_ROBOT, CT_WALL, begin=self._begin, separate=self._end)
@@ -101,6 +131,7 @@ class ArenaWorld(World):
         space.on_collision(CT_ROBOT, CT_OBJECT, begin=self._touch_object,
                            separate=self._end_object)
         self._zones = {t.name: t for t in self.arena.things if t.kind == "zone"}
+        self._cache: dict = {}
 
     def _walls(self, space, half, placed) -> None:
         hx, hy = half
@@ -152,7 +183,7 @@ class ArenaWorld(World):
         shape.collision_type, shape.friction = CT_OBJECT, 0.4
         shape.elasticity = 0.6 if t.kind == "ball" else 0.2
         space.add(body, shape)
-        return _Object(t, body, shape, radius, tuple(at))
+        return _Object(t, body, shape, radius, tuple(at), float(t.get("friction")) * G)
 
     def _robot(self, space, a, i: int, rng, half, placed) -> _Robot:
         kind = self.kinds[a.kind]
@@ -178,8 +209,8 @@ class ArenaWorld(World):
         shape = pymunk.Circle(body, radius)
         shape.collision_type, shape.friction = CT_ROBOT, 0.5
         space.add(body, shape)
-        self._shape_robot = getattr(self, "_shape_robot", {})
         self._shape_robot[shape] = a.id
+        self._robot_shape[a.id] = shape
         return _Robot(a.id, kind, body, radius, {s.label: s for s in kind.sensors},
                       {x.label: x for x in kind.actions})
 
@@ -224,19 +255,34 @@ class ArenaWorld(World):
         """Points (x, y, radius) the part's target `of` stands for, seen from robot `r`:
         a group's free members (not held; outside/within the zones it names)."""
         of = part.props.get("of")
+        key = (of, part.props.get("outside"), part.props.get("within"))
+        cached = self._cache.get(key)
+        if cached is None:
+            cached = self._cache[key] = self._targets(*key)
         if of == "robot":
-            return [(o.body.position.x, o.body.position.y, o.radius)
-                    for o in self.robots.values() if o is not r]
+            return [(x, y, rad) for x, y, rad, rid in cached if rid != r.id]
+        return cached
+
+    def _targets(self, of: str, outside: str | None, within: str | None):
+        """The target points of `of` now (cached until the world changes)."""
+        if of == "robot":
+            return [(*o.pose[:2], o.radius, o.id) for o in self.robots.values()]
         kind = self.arena.names.get(of)
         if kind == "zone" or kind == "marker":
             t = self.arena.thing(of)
             return [(*t.get("at"), 0.0)]
-        out = self._zones.get(part.props.get("outside", ""))
-        within = self._zones.get(part.props.get("within", ""))
-        return [(o.body.position.x, o.body.position.y, o.radius) for o in self.objects
-                if o.group.name == of and o.held_by is None
-                and not (out is not None and self._in_zone(o.body.position, out))
-                and (within is None or self._in_zone(o.body.position, within))]
+        out = self._zones.get(outside or "")
+        inner = self._zones.get(within or "")
+        found = []
+        for o in self.objects:
+            if o.group.name != of or o.held_by is not None:
+                continue
+            p = o.body.position
+            if out is not None and self._in_zone(p, out) or \
+                    inner is not None and not self._in_zone(p, inner):
+                continue
+            found.append((p.x, p.y, o.radius))
+        return found
 
     def _nearest(self, r: _Robot, part: L.Part, menu, view: bool):
         """(distance, bearing, radius) of the nearest candidate (in view, if `view`), or None."""
@@ -246,13 +292,18 @@ class ArenaWorld(World):
         best = None
         for cx, cy, rad in self._candidates(r, part):
             d = math.hypot(cx - x, cy - y)
+            if d > rng_ or best is not None and d >= best[0]:
+                continue
             b = _wrap(math.atan2(cy - y, cx - x) - h)
-            if d <= rng_ and abs(b) <= fov / 2 + 1e-9 and (best is None or d < best[0]):
+            if abs(b) <= fov / 2 + 1e-9:
                 best = (d, b, rad)
         return best
 
-    def _noise_rng(self, agent: str, label: str) -> random.Random:
-        return random.Random(f"{self.seed}:{self.ticks}:{agent}:{label}")
+    def _noise_rng(self, agent: str, label: str) -> _Noise:
+        """Noise for one reading, a function of (seed, tick, robot, sensor) alone: reading
+        more or fewer sensors, in any order, changes no other reading."""
+        key = self._keys[(agent, label)]
+        return _Noise((self.seed * 0x9E3779B1 + self.ticks) * 0x100000001B3 + key)
 
     # ------------------------------------------------------------------ sensing
     def read(self, agent: str, sensor: str, args: tuple[str, ...] = ()) -> Any:
@@ -306,17 +357,25 @@ class ArenaWorld(World):
                             int(part.get("rays", S)))
         filt = pymunk.ShapeFilter()
         best = reach
+        near = self.space.point_query((x, y), r.radius + reach, filt)
+        if not any(q.shape is not self._robot_shape[r.id] and self._obstacle(q.shape)
+                   for q in near):
+            return reach  # nothing within range: no ray can hit
         for i in range(rays):
             a = h - fov / 2 + fov * (i + 0.5) / rays
             start = (x + math.cos(a) * (r.radius + 0.005), y + math.sin(a) * (r.radius + 0.005))
             end = (x + math.cos(a) * (r.radius + reach), y + math.sin(a) * (r.radius + reach))
             hit = self.space.segment_query_first(start, end, 0.0, filt)
-            if hit is not None and hit.shape.collision_type != CT_OBJECT or \
-                    hit is not None and isinstance(hit.shape, pymunk.Poly):
+            if hit is not None and self._obstacle(hit.shape):
                 best = min(best, hit.alpha * reach)
         if noise:
             best = best + rng.gauss(0, noise)
         return min(reach, max(0.0, best))
+
+    @staticmethod
+    def _obstacle(shape) -> bool:
+        """Walls, boxes and robots are obstacles; balls and pucks are not."""
+        return shape.collision_type != CT_OBJECT or isinstance(shape, pymunk.Poly)
 
     # ------------------------------------------------------------------ acting
     def act(self, agent: str, action: str, args: dict[str, Any]) -> None:
@@ -367,6 +426,7 @@ class ArenaWorld(World):
         if o is not None:
             self.space.remove(o.body, o.shape)
             o.held_by, r.held = r.id, o
+            self._cache.clear()
 
     def _drop(self, r: _Robot) -> None:
         o = r.held
@@ -378,6 +438,7 @@ class ArenaWorld(World):
         o.body.velocity, o.body.angular_velocity = (0.0, 0.0), 0.0
         self.space.add(o.body, o.shape)
         o.held_by, r.held = None, None
+        self._cache.clear()
 
     def _kick(self, r: _Robot, part: L.Part) -> None:
         o = self._reachable(r, float(part.get("reach", L.ACTIONS)), None, True)
@@ -474,18 +535,22 @@ class ArenaWorld(World):
                 r.step_left = max(0.0, r.step_left - self._control_dt)
         self.ticks += 1
         self.time = round(self.ticks * self._control_dt, 9)
+        self._cache.clear()
 
     def _slide(self, dt: float) -> None:
         """Floor friction: objects slow down by friction * g."""
         for o in self.objects:
             if o.held_by is not None:
                 continue
-            v = o.body.velocity
-            speed = v.length
-            if speed > 0:
-                drop = float(o.group.get("friction")) * G * dt
-                o.body.velocity = v * (max(0.0, speed - drop) / speed)
-            o.body.angular_velocity *= 0.8
+            body = o.body
+            vx, vy = body.velocity
+            if vx or vy:
+                speed = math.hypot(vx, vy)
+                k = max(0.0, speed - o.decel * dt) / speed
+                body.velocity = (vx * k, vy * k)
+            if body.angular_velocity:
+                w = body.angular_velocity * 0.8
+                body.angular_velocity = w if abs(w) > 1e-6 else 0.0
 
     # ------------------------------------------------------------------ episode
     def metrics(self) -> dict[str, Any]:
