@@ -425,7 +425,7 @@ def _frame(trainer):
     text = labels(trainer.team)
     text[trainer.agent.name] = f"{trainer.adef.name}: {trainer.state} [{trainer.mode}]" \
         if trainer.agent.name in text else text.get(trainer.agent.name, "")
-    return trainer.env.render(text, 360)
+    return trainer.env.render(text, 720)
 
 
 @app.command()

@@ -24,7 +24,7 @@ __all__ = ["serve", "connect", "attach", "check_fits", "parse_address", "parse_u
 class FrameRecorder:
     """Draws a served world after every `every` ticks; saves the animation when it stops."""
 
-    def __init__(self, path: str | Path, every: int = 1, size: int = 360,
+    def __init__(self, path: str | Path, every: int = 1, size: int = 720,
                  max_frames: int = 3000) -> None:
         self.path = Path(path)
         self.every = max(1, int(every))

@@ -157,7 +157,7 @@ class EpisodeResult:
 
 
 def run_episode(setup: Setup, seed: int, frames: list | None = None, frame_every: int = 1,
-                size: int = 480, max_ticks: int | None = None) -> EpisodeResult:
+                size: int = 720, max_ticks: int | None = None) -> EpisodeResult:
     """Run the team from Start until the spec's task ends it (by default, with a task
     declared: the top automaton's Done), the world finishes, or the time limit."""
     team, world = make_team_world(setup, seed)
@@ -188,7 +188,7 @@ def finish_episode(seed: int, world, watch: TaskWatch) -> EpisodeResult:
                          watch.raised["done"], watch.raised["failed"], end, world_ok)
 
 
-def play(team, world, frames: list | None = None, frame_every: int = 1, size: int = 480,
+def play(team, world, frames: list | None = None, frame_every: int = 1, size: int = 720,
          max_ticks: int | None = None,
          on_tick: Callable[[int, int], bool | None] | None = None) -> None:
     """Tick a started team and its world until the world says the episode has finished, or

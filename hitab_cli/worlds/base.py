@@ -107,6 +107,6 @@ class World(abc.ABC):
         """Ground-truth state for scripted demonstrators and rendering (JSON-able)."""
         return {}
 
-    def render(self, labels: dict[str, str] | None = None, size: int = 480):
+    def render(self, labels: dict[str, str] | None = None, size: int = 720):
         """Draw the current state as a PIL image, with `labels` (agent id -> text) beside agents."""
         raise NotImplementedError

@@ -11,6 +11,9 @@ from typing import Any, Sequence
 from hitab_cli.errors import DependencyError, WorldError
 
 INSTALL = "pip install pillow"
+#: Pixels on the long side of a world's floor in renders (GIF/PNG) unless a caller asks otherwise.
+DEFAULT_SIZE = 720
+LEGEND_W = 260
 
 
 def pil():
@@ -76,6 +79,82 @@ class Canvas:
              anchor: str = "la") -> None:
         """`text` at world point `at`; `anchor` as in Pillow ("la" left-top, "ma" middle-top)."""
         self.draw.text(self.px(at), str(text), fill=fill, font=self.font, anchor=anchor)
+
+
+def place_labels(anchors: list[tuple[float, float]], boxes: list[tuple[int, int]],
+                 width: int, height: int) -> list[tuple[float, float]]:
+    """Top-left corners for label boxes (w, h) near each anchor pixel, avoiding each other:
+    below, above, right, left, then further down, whichever overlaps nothing first."""
+    taken: list[tuple[float, float, float, float]] = []
+    out = []
+    for (ax, ay), (w, h) in zip(anchors, boxes):
+        tries = [(ax - w / 2, ay + 12), (ax - w / 2, ay - 12 - h), (ax + 12, ay - h / 2),
+                 (ax - 12 - w, ay - h / 2)]
+        tries += [(ax - w / 2, ay + 12 + k * (h + 2)) for k in range(1, 40)]
+        pick = tries[0]
+        for x, y in tries:
+            x = min(max(0.0, x), width - w)
+            y = min(max(0.0, y), height - h)
+            if not any(x < bx1 and bx0 < x + w and y < by1 and by0 < y + h
+                       for bx0, by0, bx1, by1 in taken):
+                pick = (x, y)
+                break
+        taken.append((pick[0], pick[1], pick[0] + w, pick[1] + h))
+        out.append(pick)
+    return out
+
+
+def tag_robots(canvas: "Canvas", tags: Sequence[tuple[Sequence[float], str, Any]]) -> None:
+    """Boxed name tags (world point, text, colour) beside robots, placed apart (place_labels)."""
+    font = canvas.font
+    anchors = [canvas.px(at) for at, _, _ in tags]
+    boxes = [(int(canvas.draw.textlength(text, font=font)) + 6, 14) for _, text, _ in tags]
+    spots = place_labels(anchors, boxes, *canvas.image.size)
+    for (lx, ly), (w, h), (_, text, colour) in zip(spots, boxes, tags):
+        canvas.draw.rectangle([lx, ly, lx + w, ly + h], fill=(255, 255, 255), outline=colour)
+        canvas.draw.text((lx + 3, ly + 1), text, fill=(0, 0, 0), font=font)
+
+
+def legend(image, robots: list[tuple[str, str, tuple]], metrics: dict[str, Any], time: float):
+    """`image` with a legend panel on its right: each robot's colour, id and label (its
+    behavior and automaton state), then the metrics."""
+    Image, ImageDraw, ImageFont = pil()
+    w, h = image.size
+    out = Image.new("RGB", (w + LEGEND_W, h), (250, 250, 250))
+    out.paste(image, (0, 0))
+    d = ImageDraw.Draw(out)
+    font = ImageFont.load_default()
+    y = 10
+    d.text((w + 10, y), f"t = {time:.1f} s", fill=(0, 0, 0), font=font)
+    y += 20
+    d.text((w + 10, y), "robots (behavior / state)", fill=(0, 0, 0), font=font)
+    y += 16
+    shown = 0
+    for rid, text, colour in robots:
+        d.rectangle([w + 10, y + 2, w + 20, y + 12], fill=colour)
+        for k, line in enumerate(_wrap_text(f"{rid}: {text or '-'}", 36)):
+            d.text((w + 26, y + 14 * k), line, fill=(0, 0, 0), font=font)
+        y += 14 * len(_wrap_text(f"{rid}: {text or '-'}", 36)) + 4
+        shown += 1
+        if y > h * 0.6 and shown < len(robots):
+            d.text((w + 26, y), f"... and {len(robots) - shown} more", fill=(0, 0, 0), font=font)
+            y += 14
+            break
+    y += 10
+    d.text((w + 10, y), "metrics", fill=(0, 0, 0), font=font)
+    y += 16
+    for i, (key, value) in enumerate(metrics.items()):
+        if y > h - 28 and i < len(metrics) - 1:
+            d.text((w + 10, y), f"... and {len(metrics) - i} more", fill=(40, 40, 40), font=font)
+            break
+        v = f"{value:g}" if isinstance(value, float) else str(value)
+        d.text((w + 10, y), f"{key} = {v}", fill=(40, 40, 40), font=font)
+        y += 14
+    return out
+
+
+def _wrap_text(text: str, width: int) -> list[str]:
+    return [text[i:i + width] for i in range(0, len(text), width)] or [""]
 
 
 def save_animation(frames: Sequence[Any], path: str | Path, fps: float = 10.0) -> Path:

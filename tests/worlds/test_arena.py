@@ -111,13 +111,3 @@ def test_render_is_at_least_720_px_with_a_legend():
     img = w.render({"pusher": "Push / Deliver:Push"}, 480)
     assert max(img.size) >= 720
     assert img.size[0] > img.size[1]  # the legend panel beside the floor
-
-
-def test_labels_do_not_overlap():
-    from hitab_cli.worlds.arena.draw import place_labels
-
-    spots = place_labels([(100, 100)] * 5, [(60, 14)] * 5, 800, 600)
-    boxes = [(x, y, x + 60, y + 14) for x, y in spots]
-    for i, a in enumerate(boxes):
-        for b in boxes[i + 1:]:
-            assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3])

@@ -25,7 +25,7 @@ def world():
 
 def test_render_draws_robots_in_distinct_colours_and_labels(world):
     plain = world.render(size=300)
-    assert max(plain.size) == 300
+    assert plain.size[1] == 300  # the room's long side; the legend beside it
     colours = {c for _, c in plain.getcolors(maxcolors=100000)}
     for rgb in [(40, 90, 220), (30, 160, 70), (210, 50, 40), (196, 150, 92)]:
         assert rgb in colours

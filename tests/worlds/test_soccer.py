@@ -375,10 +375,12 @@ def test_goto_ball_then_align_and_kick_ball_passes_to_a_teammate():
 
 
 def test_truth_is_json_and_render_draws_the_scene():
+    from hitab_cli.worlds.render import LEGEND_W
+
     w = world(layout="setplay", agents=("A", "B"))
     json.dumps(w.truth())
     img = w.render({"A": "Search"}, size=300)
-    assert img.size[0] == 300 or img.size[1] == 300
+    assert img.size[0] == 300 + LEGEND_W   # the field's long side, then the legend
     colours = {c for _, c in img.getcolors(1 << 20)}
     assert (255, 140, 0) in colours               # the ball
     assert (240, 210, 40) in colours              # the attacker goal

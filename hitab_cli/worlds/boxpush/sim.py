@@ -1195,7 +1195,7 @@ class BoxPushWorld(World):
 
     # ----- drawing ------------------------------------------------------------------------
 
-    def render(self, labels: dict[str, str] | None = None, size: int = 480):
+    def render(self, labels: dict[str, str] | None = None, size: int = 720):
         from hitab_cli.worlds import render as draw
 
         if self.space is None:
@@ -1236,6 +1236,7 @@ class BoxPushWorld(World):
             canvas.line(ends, fill=(200, 0, 160), width=3)
         colours = {"left": (40, 90, 220), "right": (30, 160, 70), "middle": (210, 50, 40)}
         labels = labels or {}
+        tags, legend = [], []
         for rid, r in self.robots.items():
             body, slot = r["body"], r["slot"]
             colour = colours.get(slot.at, (90, 90, 90))
@@ -1249,10 +1250,10 @@ class BoxPushWorld(World):
                 nose = PIONEER_SIZE[0] / 2
             canvas.line([(x, y), (x + nose * math.cos(h), y + nose * math.sin(h))],
                         fill=(255, 255, 255), width=2)
-            if not few:
-                continue
-            text = rid if rid not in labels else f"{rid}: {labels[rid]}"
-            canvas.text((x, y - nose - 0.08), text, fill=(20, 20, 20), anchor="ma")
+            legend.append((rid, labels.get(rid, ""), colour))
+            if few:
+                tags.append(((x, y), rid, colour))
+        draw.tag_robots(canvas, tags)
         if self.squads == 1:
             status = (f"t={self.time:.1f}s  angle={self._true_angle():+.1f} deg  "
                       f"pushed={self._box_travel():.2f} m")
@@ -1262,4 +1263,4 @@ class BoxPushWorld(World):
                       f"{m['box_distance_mean']:.2f} m on average  "
                       f"{m['squads_succeeded']} succeeded")
         canvas.text((-hw + 0.05, ln - 0.05), status, fill=(20, 20, 20), anchor="la")
-        return canvas.image
+        return draw.legend(canvas.image, legend, self.metrics(), self.time)

@@ -50,6 +50,7 @@ def draw_world(world: Any, labels: dict[str, str], size: int):
             canvas.circle((x, y), 0.02, outline=LINE)
 
     cam = world.robots and next(iter(world.robots.values())).vision.model
+    tags, legend = [], []
     for rid, r in world.robots.items():
         x, y, th = r.pose
         near, far = cam.ball_range(r.vision.tilt)
@@ -65,10 +66,9 @@ def draw_world(world: Any, labels: dict[str, str], size: int):
             fx, fy = x + c * lx - s * foot, y + s * lx + c * foot
             canvas.circle((fx, fy), 0.012, fill=LINE)
         canvas.line([(x, y), (x + 0.2 * c, y + 0.2 * s)], fill=(255, 60, 60), width=max(1, lw))
-        text = labels.get(rid) or rid
-        if not text.startswith(f"{rid}:") and text != rid:
-            text = f"{rid}: {text}"
-        canvas.text((x, y - 0.13), text, fill=(255, 255, 255), anchor="ma")
+        tags.append(((x, y), rid, ROBOT))
+        legend.append((rid, labels.get(rid, ""), ROBOT))
     bx, by = world._ball_xy()
     canvas.circle((bx, by), max(world._ball_r, 0.03), fill=BALL, outline=(0, 0, 0))
-    return canvas.image
+    draw.tag_robots(canvas, tags)
+    return draw.legend(canvas.image, legend, world.metrics(), world.time)

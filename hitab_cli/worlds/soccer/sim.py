@@ -745,7 +745,7 @@ class SoccerWorld(World):
 
     # ----- drawing ------------------------------------------------------------------------
 
-    def render(self, labels: dict[str, str] | None = None, size: int = 480):
+    def render(self, labels: dict[str, str] | None = None, size: int = 720):
         from hitab_cli.worlds.soccer.draw import draw_world
 
         if self.space is None:
