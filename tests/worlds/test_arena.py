@@ -111,3 +111,37 @@ def test_render_is_at_least_720_px_with_a_legend():
     img = w.render({"pusher": "Push / Deliver:Push"}, 480)
     assert max(img.size) >= 720
     assert img.size[0] > img.size[1]  # the legend panel beside the floor
+
+
+def test_checking_and_describing_an_arena_imports_no_pymunk():
+    import subprocess
+    import sys
+
+    code = """
+import sys
+import hitab_cli.cli as cli
+from typer.testing import CliRunner
+for args in (["check", "--strict", "demos/arena"], ["worlds", "demos/arena/relay.hitab"]):
+    result = CliRunner().invoke(cli.app, args)
+    assert result.exit_code == 0, result.output
+heavy = sorted(m for m in ("numpy", "sklearn", "pymunk", "numba") if m in sys.modules)
+print("heavy:", heavy)
+"""
+    root = Path(__file__).resolve().parents[2]
+    proc = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "heavy: []" in proc.stdout
+
+
+def test_the_readme_arena_example_checks_clean(tmp_path):
+    from hitab_cli.spec.check import load
+
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+    section = readme[readme.index("## Worlds declared in the spec: the arena"):]
+    start = section.index("```\nworld arena") + 4
+    spec = tmp_path / "forage.hitab"
+    spec.write_text(section[start:section.index("```", start)], encoding="utf-8")
+    result = load(spec)
+    assert [f"{d.span} {d.code} {d.message}" for d in result.diagnostics] == []
+    assert set(result.index.world.name.split("@")) >= {"arena"}
