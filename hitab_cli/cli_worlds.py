@@ -42,7 +42,8 @@ def _listing(as_json: bool) -> None:
                       r["error"] or _first_sentence(r["doc"]))
     console.make_console().print(table)
     console.write("A served robot: hitab worlds tcp://HOST:PORT; a saved one: hitab worlds "
-                  "FILE.json")
+                  "FILE.json; an arena a spec declares (world arena { ... }): hitab worlds "
+                  "SPEC.hitab")
 
 
 def _print_catalog(cat) -> None:

@@ -161,6 +161,9 @@ def suggest(name: str, choices) -> str:
 
 def unknown_world(world: str) -> str:
     """The message for a world name hitab does not know."""
+    if world == "arena":
+        return ("the arena is declared in a spec (world arena { floor ..., kind ... }); "
+                "describe the one a spec declares with: hitab worlds SPEC.hitab")
     known = world_modules()
     return (f"unknown world {world!r}{suggest(world, known)}; known worlds: "
             f"{', '.join(sorted(known))} (hitab worlds lists them; a plugin world needs its "
