@@ -119,7 +119,8 @@ def _call_part(p: m.PartProp, menu: dict, what: str, out: list[Diagnostic]) -> L
     return L.Part(p.label or v.name, v.name, props)
 
 
-def _kind(part: m.Part, out: list[Diagnostic]) -> L.RobotKind:
+def _kind(part: m.Part, out: list[Diagnostic]) -> tuple[L.RobotKind, list]:
+    """A robot kind and its sensor and action parts with their spans."""
     body, sensors, actions, labels = None, [], [], {}
     for p in part.props:
         if p.key not in ("body", "sensor", "action"):
@@ -281,6 +282,16 @@ def check_placements(arena: L.Arena, spans, floor_span) -> list[Diagnostic]:
             if overlap(pa, pb):
                 out.append(error("E120", f"{a.kind} {a.name!r} overlaps {b.kind} {b.name!r}",
                                  spans[b.name]))
+    for t in arena.things:
+        region = t.props.get("region")
+        if t.kind in L.MOVABLE and region is not None:
+            w, d = region[2] - region[0], region[3] - region[1]
+            box = t.get("size") if t.kind == "box" else (2 * t.get("radius"),) * 2
+            if t.get("count") * box[0] * box[1] > 0.5 * w * d or min(box) > min(w, d):
+                out.append(error("E120", f"{t.kind} {t.name!r}: {t.get('count')} of them "
+                                         f"cannot lie apart in a {w:g} m x {d:g} m region "
+                                         f"(they may cover at most half of it)",
+                                 spans[t.name]))
     for item in list(arena.things) + list(arena.starts):
         props, name = item.props, item.name
         for key in ("at", "region"):
