@@ -145,3 +145,43 @@ def test_the_readme_arena_example_checks_clean(tmp_path):
     result = load(spec)
     assert [f"{d.span} {d.code} {d.message}" for d in result.diagnostics] == []
     assert set(result.index.world.name.split("@")) >= {"arena"}
+
+
+def test_a_part_without_of_takes_its_target_when_bound(tmp_path):
+    spec = tmp_path / "targets.hitab"
+    spec.write_text("""
+world arena {
+  zone home { at = (-1.5 m, 0 m) }
+  marker flag { at = (1.5 m, 1 m) }
+  start dock { at = (0 m, 0 m), heading = 0 deg }
+  kind Bot {
+    sensor eye = distance(range = 6 m)
+    action go = goto(speed = 0.4 m/s)
+  }
+}
+targets Places { flag, home }
+agent Bot {
+  feature Distance(P: Places): continuous [0, 6] m <- eye(P)
+  behavior GoTo(P: Places): continuous <- go(of = P)
+}
+automaton Visit(P: Places) for Bot { states GoTo(P) }
+team { robot b: Bot at dock }
+""", encoding="utf-8")
+    index = load_checked(spec)
+    world = make_world(index.world.name, [AgentSlot("b", "Bot", "dock")])
+    world.reset(1)
+    to_flag = world.read("b", "eye", ("flag",))
+    assert abs(to_flag - (1.5 ** 2 + 1) ** 0.5) < 1e-6
+    assert abs(world.read("b", "eye", ("home",)) - 1.5) < 1e-6
+    world.act("b", "go", {"of": "flag"})
+    for _ in range(20):
+        world.tick()
+    assert world.read("b", "eye", ("flag",)) < to_flag - 0.5
+    import pytest
+
+    from hitab_cli.errors import WorldError
+
+    with pytest.raises(WorldError, match="no object group"):
+        world.read("b", "eye", ("nowhere",))
+    with pytest.raises(WorldError, match="needs a target"):
+        world.act("b", "go", {})

@@ -86,7 +86,9 @@ BODIES: dict[str, dict[str, Prop]] = {
                "step": _P(Value.LENGTH, 0.1, "length of one step"),
                "step_time": _P(Value.TIME, 0.5, "duration of one step or turn-step")},
 }
-_VIEW = {"of": _P(Value.NAME, None, "an object group, zone, marker or `robot` (required)"),
+_OF = ("an object group, zone, marker or `robot`; without it the sensor or action takes its "
+       "target as an argument, `<- LABEL(X)`")
+_VIEW = {"of": _P(Value.NAME, None, _OF),
          "fov": _P(Value.ANGLE, 2 * math.pi, "field of view, centred ahead"),
          "range": _P(Value.LENGTH, 10.0, "how far it sees"),
          "dropout": _P(Value.SHARE, 0.0, "chance a reading is lost (seen as nothing)"),
@@ -116,7 +118,7 @@ ACTIONS: dict[str, dict[str, Prop]] = {
                                                              "walker: relative heading")},
     "turn": {"rate": _P(Value.TURN, 1.0, "> 0 turns left")},
     "stop": {},
-    "goto": {"of": _P(Value.NAME, None, "target (required): group (nearest free one), zone, marker"),
+    "goto": {"of": _P(Value.NAME, None, _OF),
              "speed": _P(Value.SPEED, 0.3),
              "outside": _P(Value.NAME, None, "ignore objects inside this zone"),
              "within": _P(Value.NAME, None, "only objects inside this zone")},
@@ -133,6 +135,7 @@ ACTIONS: dict[str, dict[str, Prop]] = {
                                                      "turn_left or turn_right")},
 }
 ONESHOT = ("kick", "grab", "drop", "raise", "step")
+TARGETED = ("bearing", "distance", "sees", "goto")  # `of` optional: then bound per use
 STEPS = ("forward", "back", "left", "right", "turn_left", "turn_right")
 AXES = ("x", "y", "heading")
 BOOL = ("false", "true")
@@ -208,7 +211,19 @@ class Arena:
                              if a.type == "raise"}))
 
 
+def takes_target(part: Part) -> bool:
+    """Whether a sensor or action names its target when bound (`<- LABEL(X)`): no `of`."""
+    return part.type in TARGETED and part.props.get("of") is None
+
+
 def _sensor_info(arena: Arena, s: Part) -> SensorInfo:
+    from dataclasses import replace
+
+    info = _sensor_kind(arena, s)
+    return replace(info, params=("of",)) if takes_target(s) else info
+
+
+def _sensor_kind(arena: Arena, s: Part) -> SensorInfo:
     t = s.type
     if t in ("bump", "holding", "inside", "sees"):
         return SensorInfo("categorical", values=BOOL, doc=_doc(t, s))
@@ -262,6 +277,8 @@ def _doc(t: str, part: Part) -> str:
 
 
 def _action_info(a: Part) -> ActionInfo:
+    if takes_target(a):
+        return ActionInfo(args={"of": ""}, params=("of",), doc=_doc(a.type, a))
     return ActionInfo(oneshot=a.type in ONESHOT, doc=_doc(a.type, a))
 
 
@@ -299,5 +316,6 @@ def catalog_of(arena: Arena) -> WorldCatalog:
     w, d = arena.size
     doc = arena.doc or (f"An arena declared in the spec: {w:g} m x {d:g} m, "
                         f"{len(arena.things)} part(s), {len(arena.kinds)} robot kind(s).")
-    return WorldCatalog(name="arena", kinds=kinds, params=params, doc=doc,
+    targets = {"of": tuple(t.name for t in arena.things if t.kind != "wall") + ("robot",)}
+    return WorldCatalog(name="arena", kinds=kinds, params=params, doc=doc, targets=targets,
                         metrics=metric_names(arena))

@@ -312,6 +312,7 @@ class ArenaWorld(World):
         if part is None:
             raise WorldError(f"{r.kind.name} {agent!r} has no sensor {sensor!r}; it has "
                              f"{', '.join(r.sensors)}")
+        part = self._bound(part, args[0] if args else None, f"sensor {sensor!r}")
         t, S = part.type, L.SENSORS
         if t == "bump":
             return "true" if r.contacts > 0 else "false"
@@ -372,6 +373,19 @@ class ArenaWorld(World):
             best = best + rng.gauss(0, noise)
         return min(reach, max(0.0, best))
 
+    def _bound(self, part: L.Part, target, what: str) -> L.Part:
+        """`part` with its target `of` bound to `target` (a part that takes one)."""
+        if not L.takes_target(part):
+            if target is not None:
+                raise WorldError(f"{what} takes no target; it is fixed in the kind")
+            return part
+        if target is None:
+            raise WorldError(f"{what} needs a target: an object group, zone, marker or robot")
+        name = str(target)
+        if name not in self.arena.names and name != "robot":
+            raise WorldError(f"{what}: no object group, zone or marker {name!r} in the arena")
+        return L.Part(part.label, part.type, {**part.props, "of": name})
+
     @staticmethod
     def _obstacle(shape) -> bool:
         """Walls, boxes and robots are obstacles; balls and pucks are not."""
@@ -384,10 +398,11 @@ class ArenaWorld(World):
         if part is None:
             raise WorldError(f"{r.kind.name} {agent!r} has no action {action!r}; it has "
                              f"{', '.join(r.actions)}")
-        if args:
-            raise WorldError(f"action {action!r} takes no arguments (set its parameters in "
-                             f"the kind: action {action} = {part.type}(...)); got "
-                             f"{sorted(args)[0]!r}")
+        extra = sorted(set(args) - ({"of"} if L.takes_target(part) else set()))
+        if extra:
+            raise WorldError(f"action {action!r} takes no argument {extra[0]!r} (set its "
+                             f"parameters in the kind: action {action} = {part.type}(...))")
+        part = self._bound(part, args.get("of"), f"action {action!r}")
         t = part.type
         if t == "grab":
             self._grab(r, part)
