@@ -256,11 +256,11 @@ class ArenaWorld(World):
         a group's free members (not held; outside/within the zones it names)."""
         of = part.props.get("of")
         key = (of, part.props.get("outside"), part.props.get("within"))
+        if of == "robot":
+            return [(x, y, rad) for x, y, rad, rid in self._robot_points() if rid != r.id]
         cached = self._cache.get(key)
         if cached is None:
             cached = self._cache[key] = self._targets(*key)
-        if of == "robot":
-            return [(x, y, rad) for x, y, rad, rid in cached if rid != r.id]
         return cached
 
     def _targets(self, of: str, outside: str | None, within: str | None):
@@ -286,7 +286,7 @@ class ArenaWorld(World):
 
     def _nearest(self, r: _Robot, part: L.Part, menu, view: bool):
         """(distance, bearing, radius) of the nearest candidate (in view, if `view`), or None."""
-        x, y, h = r.pose
+        x, y, h = self._pose(r)
         fov = float(part.get("fov", menu)) if view else 2 * math.pi
         rng_ = float(part.get("range", menu)) if view else math.inf
         best = None
@@ -319,7 +319,8 @@ class ArenaWorld(World):
         if t == "holding":
             return "true" if r.held is not None else "false"
         if t == "inside":
-            return "true" if self._in_zone(r.pose, self._zones[part.props["of"]]) else "false"
+            return "true" if self._in_zone(self._pose(r), self._zones[part.props["of"]]) \
+                else "false"
         if t == "signal":
             return self._heard(r, float(part.get("range", S)))
         noise = float(part.get("noise", S) or 0.0) if "noise" in S[t] else 0.0
@@ -345,14 +346,32 @@ class ArenaWorld(World):
         return min(limit, max(0.0, seen[0] + (rng.gauss(0, noise) if noise else 0.0)))
 
     def _heard(self, r: _Robot, reach: float) -> str:
-        x, y, _ = r.pose
-        others = [(math.hypot(o.body.position.x - x, o.body.position.y - y), o.id, o)
-                  for o in self.robots.values() if o is not r]
-        others = [t for t in others if t[0] <= reach]
-        return min(others)[2].signal if others else "none"
+        x, y, _ = self._pose(r)
+        best = None
+        for ox, oy, _, rid in self._robot_points():
+            d = math.hypot(ox - x, oy - y)
+            if rid != r.id and d <= reach and (best is None or (d, rid) < best):
+                best = (d, rid)
+        return self.robots[best[1]].signal if best else "none"
+
+    def _robot_points(self):
+        """(x, y, radius, id) of every robot now (cached until the world changes)."""
+        key = ("robot", None, None)
+        cached = self._cache.get(key)
+        if cached is None:
+            cached = self._cache[key] = self._targets(*key)
+        return cached
+
+    def _pose(self, r: _Robot) -> tuple[float, float, float]:
+        """A robot's pose now (cached until the world changes)."""
+        key = ("pose", r.id)
+        pose = self._cache.get(key)
+        if pose is None:
+            pose = self._cache[key] = r.pose
+        return pose
 
     def _scan(self, r: _Robot, part: L.Part, rng, noise: float) -> float:
-        x, y, h = r.pose
+        x, y, h = self._pose(r)
         S = L.SENSORS
         reach, fov, rays = (float(part.get("range", S)), float(part.get("fov", S)),
                             int(part.get("rays", S)))
