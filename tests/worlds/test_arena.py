@@ -185,3 +185,51 @@ team { robot b: Bot at dock }
         world.read("b", "eye", ("nowhere",))
     with pytest.raises(WorldError, match="needs a target"):
         world.act("b", "go", {})
+
+
+def test_noise_depends_on_seed_tick_robot_and_sensor_not_on_reading_order():
+    a, b = _world(7), _world(7)
+    # a reads more sensors and in another order than b: the shared readings are equal
+    first = [a.read("pusher", "crate_bearing"), a.read("pusher", "odo"), a.read("pusher", "x")]
+    b.read("pusher", "x")
+    b.read("pusher", "crate_distance")
+    assert b.read("pusher", "crate_bearing") == first[0]
+    assert b.read("pusher", "odo") == first[1]
+    bearings = set()
+    for _ in range(5):
+        a.tick()
+        bearings.add(a.read("pusher", "crate_bearing"))
+    assert len(bearings) > 1  # 2 deg of noise: a fresh value each tick
+
+
+def test_scan_sees_the_wall_ahead_and_bump_the_contact():
+    w = _world(1)
+    r = w.robots["pusher"]
+    r.body.position, r.body.angle = (-2.1, 0.0), 3.14159  # facing the west wall 0.4 m away
+    w._cache.clear()
+    assert abs(w.read("pusher", "obstacle") - (2.5 - 2.1 - r.radius)) < 0.05
+    assert w.read("pusher", "bump") == "false"
+    w.act("pusher", "forward", {})
+    for _ in range(20):
+        w.tick()
+    assert w.read("pusher", "bump") == "true"
+    assert w.metrics()["collisions"] >= 1
+
+
+def test_grab_then_drop_carries_an_object_and_kick_sends_a_ball():
+    w = _world(2)
+    walker = w.robots["walker"]
+    ball = next(o for o in w.objects if o.group.name == "ball")
+    x, y = ball.body.position
+    walker.body.position, walker.body.angle = (x - 0.2, y), 0.0
+    w._cache.clear()
+    w.act("walker", "grab", {})
+    assert w.read("walker", "holding") == "true" and ball.held_by == "walker"
+    w.act("walker", "drop", {})
+    assert w.read("walker", "holding") == "false" and ball.held_by is None
+    pusher = w.robots["pusher"]
+    bx, by = ball.body.position
+    pusher.body.position, pusher.body.angle = (bx - 0.22, by), 0.0
+    w._cache.clear()
+    w.act("pusher", "kick", {})
+    assert ball.body.velocity.x > 0.5

@@ -112,6 +112,8 @@ class ArenaWorld(World):
         self.seed = int(seed)
         rng = random.Random(f"arena:{self.seed}")
         self.space = space = pymunk.Space()
+        space.collision_slop = 0.002  # metres (pymunk's default suits pixels)
+        space.iterations = 15
         self.time, self.ticks, self.collisions = 0.0, 0, 0
         half = (self.arena.size[0] / 2, self.arena.size[1] / 2)
         placed: list[list] = []
@@ -135,11 +137,12 @@ class ArenaWorld(World):
 
     def _walls(self, space, half, placed) -> None:
         hx, hy = half
-        corners = [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)]
-        for i in range(4):
-            seg = pymunk.Segment(space.static_body, corners[i], corners[(i + 1) % 4], 0.02)
-            seg.collision_type, seg.friction, seg.elasticity = CT_WALL, 0.5, 0.2
-            space.add(seg)
+        t = 0.5  # the enclosing walls: thick slabs just outside the floor
+        for x0, y0, x1, y1 in ((-hx - t, -hy - t, hx + t, -hy), (-hx - t, hy, hx + t, hy + t),
+                               (-hx - t, -hy, -hx, hy), (hx, -hy, hx + t, hy)):
+            slab = pymunk.Poly(space.static_body, [(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
+            slab.collision_type, slab.friction, slab.elasticity = CT_WALL, 0.5, 0.2
+            space.add(slab)
         for t in self.arena.things:
             if t.kind == "wall":
                 poly = footprint(t)
