@@ -179,7 +179,7 @@ class RealtimeRunner:
 
     def __init__(self, session, speed: float = 1.0, clock: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] = time.sleep, *, paused: bool = False,
-                 frame_rate: float = 10.0, frame_size: int = 480, max_lag: float = 1.0,
+                 frame_rate: float = 10.0, frame_size: int = 720, max_lag: float = 1.0,
                  keep_replies: int = 20) -> None:
         self.session = session
         self.trainer = session.trainer
