@@ -56,3 +56,30 @@ def test_trained_team_succeeds_on_unseen_seeds(trained, demo):
     episodes = data["episodes"]
     assert len(episodes) == 5
     assert sum(1 for e in episodes if e["success"]) >= 4
+
+
+def test_a_served_arena_runs_the_trained_team(trained):
+    import socket
+    import time
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    exe = shutil.which("hitab", path=str(Path(sys.executable).parent)) or shutil.which("hitab")
+    cmd = [exe] if exe else [sys.executable, "-m", "hitab_cli"]
+    server = subprocess.Popen(cmd + ["world", "demos/arena/forage.hitab", "--serve", str(port),
+                                     "--speed", "100"], cwd=ROOT, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True)
+    try:
+        assert "serving arena@" in server.stdout.readline()
+        described = hitab("worlds", f"tcp://127.0.0.1:{port}")
+        assert described.returncode == 0 and "robot kind Forager" in described.stdout
+        deadline = time.monotonic() + 120
+        run = hitab("run", "demos/arena/forage.hitab", "-l", str(trained / "library" / "forage"),
+                    "--world", f"tcp://127.0.0.1:{port}", "-n", "1", "--json")
+        assert time.monotonic() < deadline
+        assert run.returncode == 0, run.stderr
+        assert json.loads(run.stdout)["episodes"][0]["success"]
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
