@@ -28,6 +28,16 @@ WORLD_MODULES = {
     "soccer": "hitab_cli.worlds.soccer",
 }
 
+#: Worlds declared in a spec (the arena): registered name -> an object with `CATALOG` and
+#: `make(params, agents)`, like a world module. Filled by the spec checker.
+_declared: dict[str, Any] = {}
+
+
+def declare_world(name: str, world: Any) -> None:
+    """Register a world a spec declares under `name` (same declaration, same name)."""
+    _declared[name] = world
+
+
 #: Entry-point group through which an installed package provides a world.
 ENTRY_POINT_GROUP = "hitab.worlds"
 
@@ -65,6 +75,9 @@ def suggest(name: str, choices) -> str:
 
 def unknown_world(world: str) -> str:
     """The message for a world name hitab does not know."""
+    if world == "arena":
+        return ("the arena is declared in a spec (world arena { floor ..., kind ... }); "
+                "describe the one a spec declares with: hitab worlds SPEC.hitab")
     known = world_modules()
     return (f"unknown world {world!r}{suggest(world, known)}; known worlds: "
             f"{', '.join(sorted(known))} (hitab worlds lists them; a plugin world needs its "
@@ -73,6 +86,8 @@ def unknown_world(world: str) -> str:
 
 def world_module(world: str):
     """The module of a world by name (built-in or plugin); raises WorldError if unknown."""
+    if world in _declared:
+        return _declared[world]
     modules = WORLD_MODULES if world in WORLD_MODULES else world_modules()  # no scan needed
     if world not in modules:
         if is_catalog_file(world):
@@ -90,7 +105,8 @@ def world_module(world: str):
 def catalog(world: str) -> WorldCatalog:
     """The catalog of a world by name, or of a catalog file (a path ending in .json);
     raises WorldError for an unknown world or a bad file."""
-    if is_catalog_file(world) and world not in WORLD_MODULES and world not in world_modules():
+    if is_catalog_file(world) and world not in WORLD_MODULES and world not in _declared \
+            and world not in world_modules():
         from hitab_cli.worlds.describe import read_catalog  # json, only for catalog files
 
         return read_catalog(world)

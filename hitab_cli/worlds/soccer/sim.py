@@ -100,6 +100,8 @@ class FieldView:
     robots: dict[str, _Robot]
     ball_xy: tuple[float, float]
     ball_radius: float
+    metrics: dict[str, Any]             # the task metrics so far (the legend shows them)
+    time: float
     body_size: tuple[float, float] = BODY_SIZE
     foot_y: float = FOOT_Y
     post_radius: float = POST_RADIUS
@@ -761,7 +763,7 @@ class SoccerWorld(World):
 
     # ----- drawing ------------------------------------------------------------------------
 
-    def render(self, labels: dict[str, str] | None = None, size: int = 480):
+    def render(self, labels: dict[str, str] | None = None, size: int = 720):
         from hitab_cli.worlds.soccer.draw import draw_world
 
         if self.space is None:
@@ -771,4 +773,4 @@ class SoccerWorld(World):
     def view(self) -> FieldView:
         """The world as a picture reads it, at this moment."""
         return FieldView(self.params, self._half, self.locations, self.robots,
-                         self._ball_xy(), self._ball_r)
+                         self._ball_xy(), self._ball_r, self.metrics(), self.time)

@@ -1,0 +1,149 @@
+#!/usr/bin/env python3
+"""A scripted demonstrator for the arena's two tasks, declared in specs (no Python world): it
+trains through `hitab train --json`, as a person at the keyboard would.
+
+- forage (demos/arena/forage.hitab): one robot. One trip is demonstrated (Seek until AtPuck,
+  Grab, GoHome until AtHome, Drop, Seek again), tested in a fresh episode until a puck is
+  delivered, and saved.
+- relay (demos/arena/relay.hitab): a bucket brigade of two robots with behavior signaling.
+  The runner's Run is shown one trip pile -> relay; then the porter's Carry, with the runner
+  running Run: Wait while the runner is still at the relay (its behavior is not Seek), Fetch
+  once it seeks again, Grab, GoHome, Drop, twice.
+
+    python demos/arena/demonstrate.py [--out DIR] [--seed N]
+
+OUT defaults to this folder: logs in OUT/logs/{forage,relay}/, libraries in
+OUT/library/{forage,relay}/. The same command line writes the same logs, byte for byte;
+evaluate with `hitab run demos/arena/forage.hitab -l OUT/library/forage -n 20 --seed 1000`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import time
+from pathlib import Path
+
+from hitab_cli.session.jsonclient import TrainClient, TrainClientError
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+SPEC = "demos/arena/forage.hitab"
+RELAY = "demos/arena/relay.hitab"
+
+
+class DemoError(Exception):
+    """The demonstration did not go as a person would accept."""
+
+
+def _until(t: TrainClient, event: str, seconds: float) -> None:
+    if not t.until(event, seconds):
+        raise DemoError(f"{t.automaton}: {event} never came within {seconds:g} s")
+
+
+def demonstrate(t: TrainClient, next_seed: int) -> None:
+    """One trip, then a test in a fresh episode until the first delivery."""
+    t.go("Seek")
+    _until(t, "AtPuck == true", 30.0)
+    t.go("Grab")
+    t.tick()
+    t.go("GoHome")
+    _until(t, "AtHome == true", 30.0)
+    t.go("Drop")
+    t.tick()
+    t.go("Seek")
+    _until(t, "AtPuck == true", 30.0)
+    t.test()
+    t.reset(next_seed)
+    t.run(40.0)
+    delivered = sum(1 for o in t.truth()["objects"] if o["held_by"] is None
+                    and -1.9 <= o["x"] <= -1.1 and abs(o["y"]) <= 0.6)
+    if delivered < 1:
+        raise DemoError(f"{t.automaton}: testing, nothing was delivered in 40 s")
+    t.save()
+
+
+def demonstrate_run(t: TrainClient) -> None:
+    """The runner: one trip from the pile to the relay, then seeking again."""
+    t.go("Seek")
+    _until(t, "AtPuck == true", 30.0)
+    t.go("Grab")
+    t.tick()
+    t.go("ToRelay")
+    _until(t, "AtRelay == true", 30.0)
+    t.go("Drop")
+    t.tick()
+    t.go("Seek")
+    _until(t, "AtPuck == true", 30.0)
+    t.save()
+
+
+def demonstrate_carry(t: TrainClient) -> None:
+    """The porter, twice: wait for a puck in the relay and for the runner to leave it."""
+    t.go("Wait")
+    for _ in range(2):
+        _until(t, "PuckWaiting == true", 60.0)
+        if t.features().get("RunnerBehavior") != "Seek":
+            t.go("Wait")  # a puck is there but the runner is too: keep waiting
+            _until(t, "RunnerBehavior == Seek", 10.0)
+        t.go("Fetch")
+        _until(t, "AtPuck == true", 30.0)
+        t.go("Grab")
+        t.tick()
+        t.go("GoHome")
+        _until(t, "AtHome == true", 30.0)
+        t.go("Drop")
+        t.tick()
+        t.go("Wait")
+    t.save()
+
+
+def _provided(samples: dict) -> tuple[int, int]:
+    return (sum(c["provided"] for c in samples.values()),
+            sum(c["total"] for c in samples.values()))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description="Train the arena's demos by scripted "
+                                             "demonstration through `hitab train --json`.")
+    ap.add_argument("--out", type=Path, default=HERE,
+                    help="writes OUT/logs/DEMO/*.jsonl and OUT/library/DEMO/ "
+                         "(default: this folder)")
+    ap.add_argument("--seed", type=int, default=1, help="world seed (forage's test: seed + 1)")
+    ap.add_argument("--demo", choices=("forage", "relay", "all"), default="all")
+    args = ap.parse_args(argv)
+    out = args.out.resolve()
+    plan = {"forage": [(SPEC, "Forage", "forager", lambda t: demonstrate(t, args.seed + 1))],
+            "relay": [(RELAY, "Run", "runner", demonstrate_run),
+                      (RELAY, "Carry", "porter", demonstrate_carry)]}
+    for demo in (plan if args.demo == "all" else [args.demo]):
+        library, logs = out / "library" / demo, out / "logs" / demo
+        if library.exists():
+            shutil.rmtree(library)
+        library.mkdir(parents=True)
+        logs.mkdir(parents=True, exist_ok=True)
+        for old in logs.glob("*.jsonl"):
+            old.unlink()
+        for spec, automaton, member, show in plan[demo]:
+            started = time.monotonic()
+            try:
+                t = TrainClient(spec, automaton, member, library, logs / f"{automaton}.jsonl",
+                                args.seed, cwd=ROOT)
+            except TrainClientError as exc:
+                print(f"demonstrate.py: {exc}", file=sys.stderr)
+                return 1
+            try:
+                show(t)
+                provided, total = _provided(t.close()["samples"])
+            except (TrainClientError, DemoError) as exc:
+                t.kill()
+                print(f"demonstrate.py: {exc}", file=sys.stderr)
+                return 1
+            print(f"{demo}: {automaton} on {member}: {provided} samples provided, {total} in "
+                  f"all ({time.monotonic() - started:.1f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
