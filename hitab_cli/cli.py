@@ -228,7 +228,9 @@ def run(
         if view:
             _view_episode(setup, seeds[0], view_port)
         return
-    out.print(console.metrics_table(results, f"{spec.name}: {setup.world}",
+    from hitab_cli.worlds.catalog import display_name
+
+    out.print(console.metrics_table(results, f"{spec.name}: {display_name(setup.world)}",
                                     flags=task.member is not None,
                                     world_success=task.success is not None,
                                     end=task.name is not None))
@@ -503,8 +505,10 @@ def train(
                     "features": [f.key for f in trainer.adef.features], "log": str(log_path),
                     "world": session.setup.world, "seed": seed})
     else:
+        from hitab_cli.worlds.catalog import display_name
+
         out.print(f"training [bold]{name}[/] on {trainer.agent.name} ({trainer.agent.kind}) in "
-                  f"{session.setup.world}, seed {seed}; states: "
+                  f"{display_name(session.setup.world)}, seed {seed}; states: "
                   f"{', '.join(trainer.adef.states)}; log: {log_path}. Type help for commands.")
     live = realtime if realtime is not None else (speed is not None or (view and interactive))
     if live or view:

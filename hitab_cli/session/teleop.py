@@ -302,6 +302,10 @@ class Teleop:
 
         def apply() -> Reply:
             reply = self._advance(n, test, text)
+            hint = self._child_flag_hint(parts)
+            if hint:
+                reply.message += f"\nnote: {hint}"
+                reply.data["hint"] = hint
             if notes:
                 reply.message = "\n".join(f"warning: {w}" for w in notes) + "\n" + \
                     reply.message
@@ -309,6 +313,18 @@ class Teleop:
             return reply
 
         return _Command("until", apply, True)
+
+    def _child_flag_hint(self, parts: list[str]) -> str:
+        """When `until done` (or `failed`), the trained automaton's own flag, did not come but
+        the current state's child raised it: say that `done == true` waits for the child."""
+        hfa = self.trainer.hfa
+        child = hfa.children.get(hfa.state)
+        for word in ("done", "failed"):
+            if word in parts and not getattr(hfa, word) and getattr(child, word, False):
+                return (f"{hfa.state}'s child said {word.capitalize()}, but `until {word}` waits "
+                        f"for {self.trainer.adef.name} itself; `until {word} == true` waits "
+                        f"for the current state's child")
+        return ""
 
     def _event(self, word: str):
         """A test for an event word (done, failed, change, a state name), or None."""

@@ -33,6 +33,11 @@ WORLD_MODULES = {
 _declared: dict[str, Any] = {}
 
 
+def display_name(world: str) -> str:
+    """A world's name as a person reads it: a declared arena's `arena@DIGEST` is `arena`."""
+    return world.split("@", 1)[0] if world in _declared else world
+
+
 def declare_world(name: str, world: Any) -> None:
     """Register a world a spec declares under `name` (same declaration, same name)."""
     _declared[name] = world

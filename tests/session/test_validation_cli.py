@@ -82,3 +82,39 @@ def test_the_soccer_world_describes_its_signals_over_time():
     assert "Kicked(P) rises when P starts kick_ball and drops signal.seconds (5 s) later" in doc
     assert "drops signal.seconds after P was last in place" in doc
     assert CATALOG.params["signal.seconds"].default == 5.0
+
+
+NESTED = """\
+use "{robots}"
+world boxpush {{ seed = 1 }}
+automaton Inner for Flockbot {{
+  features BumpPressed
+  states ForwardFast, Done
+  from Start -> ForwardFast
+  from ForwardFast {{ when BumpPressed -> Done }}
+}}
+automaton Outer for Flockbot {{
+  features done
+  states Inner, Done
+}}
+team {{
+  robot left: Flockbot at left runs Outer
+  robot right: Flockbot at right
+  robot pioneer: Pioneer at middle
+}}
+"""
+
+
+def test_until_done_that_waits_for_the_trained_automaton_says_the_child_was_done(tmp_path):
+    spec = tmp_path / "nested.hitab"
+    spec.write_text(NESTED.format(robots=ROOT / "specs" / "boxpush_robots.hitab"),
+                    encoding="utf-8")
+    r = hitab("train", str(spec), "-a", "Outer", "--log", "n.jsonl", "--json", cwd=tmp_path,
+              stdin="Inner\nuntil done max 3\nuntil done == true max 3\n")
+    assert r.returncode == 0, r.stderr
+    replies = [json.loads(x) for x in r.stdout.splitlines()][1:]
+    waited, child = replies[1], replies[2]
+    assert "done not reached" in waited["message"]
+    hint = waited["data"]["hint"]
+    assert "Inner's child said Done, but `until done` waits for Outer itself" in hint
+    assert "done == true reached" in child["message"] and "hint" not in child["data"]

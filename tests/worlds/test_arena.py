@@ -233,3 +233,12 @@ def test_grab_then_drop_carries_an_object_and_kick_sends_a_ball():
     w._cache.clear()
     w.act("pusher", "kick", {})
     assert ball.body.velocity.x > 0.5
+
+
+def test_a_declared_arena_reads_as_arena_to_a_person():
+    from hitab_cli.worlds.catalog import declare_world, display_name
+
+    declare_world("arena@0123456789", object())
+    assert display_name("arena@0123456789") == "arena"
+    assert display_name("boxpush") == "boxpush"
+    assert display_name("x@y.json") == "x@y.json"   # only a declared world is shortened
