@@ -104,8 +104,9 @@ def test_generated_specs_parse_and_check_without_crashing(workdir, text):
     except SpecError as exc:
         # Lexically ambiguous text can still fail (e.g. `a = 1 m = 2`, where `m` lexes
         # as a unit): that must be a syntax diagnostic (or E107 for a number beyond the
-        # range of floats, such as 1e309), never a crash.
-        assert [d.code for d in exc.diagnostics] in (["E001"], ["E107"])
+        # range of floats, such as 1e309, or E108 for a number followed by a name that is no
+        # unit), never a crash.
+        assert [d.code for d in exc.diagnostics] in (["E001"], ["E107"], ["E108"])
         for d in exc.diagnostics:
             check_span(d, {"gen.hitab": text})
     else:
@@ -197,5 +198,8 @@ def test_mutated_specs_only_give_diagnostics(mutation_dir, case):
     try:
         parse_text(text.removeprefix("\ufeff"), str(path))
     except SpecError as exc:
-        assert [d.code for d in exc.diagnostics] == ["E001"]
-        assert any(d.code == "E001" for d in result.diagnostics)
+        # one syntax diagnostic: E001, or E108 for a number followed by an unknown unit
+        # (`-2 Controller`, `5 cm/sec`), as `load` reports it too
+        codes = [d.code for d in exc.diagnostics]
+        assert codes in (["E001"], ["E108"]), codes
+        assert any(d.code == codes[0] for d in result.diagnostics)
