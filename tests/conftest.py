@@ -20,6 +20,8 @@ SLOW_FILES = {
     "tests/view/test_browser.py": "drives the live page in headless Chromium",
     "tests/worlds/test_plugin_world.py": "pip-installs the example plugin, trains and serves it",
     "tests/remote/test_cli_remote.py": "hitab world servers and trainers as processes",
+    "tests/learn/test_c45_weka.py": "runs Weka's J48 (Java) on hundreds of data sets",
+    "tests/fuzz/": "the fuzz suite's CI budget over every input surface",
 }
 
 #: Single long tests (node ids up to the test's name; parametrized cases included).
