@@ -42,16 +42,22 @@ def _until(t: TrainClient, event: str, seconds: float) -> None:
         raise DemoError(f"{t.automaton}: {event} never came within {seconds:g} s")
 
 
-def demonstrate(t: TrainClient, next_seed: int) -> None:
-    """One trip, then a test in a fresh episode until the first delivery."""
-    t.go("Seek")
+def _trip(t: TrainClient, seek: str, carry: str, arrived: str) -> None:
+    """One delivery: `seek` until a puck is in reach, grab it, `carry` until `arrived`
+    holds, drop it."""
+    t.go(seek)
     _until(t, "AtPuck == true", 30.0)
     t.go("Grab")
     t.tick()
-    t.go("GoHome")
-    _until(t, "AtHome == true", 30.0)
+    t.go(carry)
+    _until(t, f"{arrived} == true", 30.0)
     t.go("Drop")
     t.tick()
+
+
+def demonstrate(t: TrainClient, next_seed: int) -> None:
+    """One trip, then a test in a fresh episode until the first delivery."""
+    _trip(t, "Seek", "GoHome", "AtHome")
     t.go("Seek")
     _until(t, "AtPuck == true", 30.0)
     t.test()
@@ -66,14 +72,7 @@ def demonstrate(t: TrainClient, next_seed: int) -> None:
 
 def demonstrate_run(t: TrainClient) -> None:
     """The runner: one trip from the pile to the relay, then seeking again."""
-    t.go("Seek")
-    _until(t, "AtPuck == true", 30.0)
-    t.go("Grab")
-    t.tick()
-    t.go("ToRelay")
-    _until(t, "AtRelay == true", 30.0)
-    t.go("Drop")
-    t.tick()
+    _trip(t, "Seek", "ToRelay", "AtRelay")
     t.go("Seek")
     _until(t, "AtPuck == true", 30.0)
     t.save()
@@ -87,14 +86,7 @@ def demonstrate_carry(t: TrainClient) -> None:
         if t.features().get("RunnerBehavior") != "Seek":
             t.go("Wait")  # a puck is there but the runner is too: keep waiting
             _until(t, "RunnerBehavior == Seek", 10.0)
-        t.go("Fetch")
-        _until(t, "AtPuck == true", 30.0)
-        t.go("Grab")
-        t.tick()
-        t.go("GoHome")
-        _until(t, "AtHome == true", 30.0)
-        t.go("Drop")
-        t.tick()
+        _trip(t, "Fetch", "GoHome", "AtHome")
         t.go("Wait")
     t.save()
 
