@@ -45,14 +45,20 @@ def arena() -> L.Arena:
                    names={t.name: t.kind for t in things})
 
 
-def run(seconds: float, sensing: bool) -> tuple[float, float]:
-    """(simulated seconds, wall seconds) over SEEDS episodes."""
+def episodes():
+    """The benchmark's SEEDS episodes: (world, its agents), each world reset to its seed."""
     name = declare(arena())
     agents = [AgentSlot(f"r{i}", "Bot", "any") for i in range(ROBOTS)]
-    sim = wall = 0.0
     for seed in range(SEEDS):
         w = make_world(name, agents)
         w.reset(seed)
+        yield w, agents
+
+
+def run(seconds: float, sensing: bool) -> tuple[float, float]:
+    """(simulated seconds, wall seconds) over SEEDS episodes."""
+    sim = wall = 0.0
+    for w, agents in episodes():
         for a in agents:
             w.act(a.id, "seek", {})
         labels = [s.label for s in w.kinds["Bot"].sensors]
@@ -70,12 +76,8 @@ def run(seconds: float, sensing: bool) -> tuple[float, float]:
 
 def physics_only(seconds: float) -> tuple[float, float]:
     """The baseline: the same arena's pymunk space stepped alone (no control, no sensing)."""
-    name = declare(arena())
-    agents = [AgentSlot(f"r{i}", "Bot", "any") for i in range(ROBOTS)]
     sim = wall = 0.0
-    for seed in range(SEEDS):
-        w = make_world(name, agents)
-        w.reset(seed)
+    for w, _ in episodes():
         steps = int(round(seconds / w.physics_dt))
         t0 = time.perf_counter()
         for _ in range(steps):

@@ -20,12 +20,11 @@ evaluate with `hitab run demos/arena/forage.hitab -l OUT/library/forage -n 20 --
 from __future__ import annotations
 
 import argparse
-import shutil
 import sys
 import time
 from pathlib import Path
 
-from hitab_cli.session.jsonclient import TrainClient, TrainClientError
+from hitab_cli.session.jsonclient import TrainClient, TrainClientError, fresh_folders
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
@@ -111,12 +110,7 @@ def main(argv: list[str] | None = None) -> int:
                       (RELAY, "Carry", "porter", demonstrate_carry)]}
     for demo in (plan if args.demo == "all" else [args.demo]):
         library, logs = out / "library" / demo, out / "logs" / demo
-        if library.exists():
-            shutil.rmtree(library)
-        library.mkdir(parents=True)
-        logs.mkdir(parents=True, exist_ok=True)
-        for old in logs.glob("*.jsonl"):
-            old.unlink()
+        fresh_folders(library, logs)
         for spec, automaton, member, show in plan[demo]:
             started = time.monotonic()
             try:

@@ -22,13 +22,12 @@ from them and runs the swarm.
 from __future__ import annotations
 
 import argparse
-import shutil
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-from hitab_cli.session.jsonclient import TrainClient, TrainClientError
+from hitab_cli.session.jsonclient import TrainClient, TrainClientError, fresh_folders
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
@@ -87,12 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     out = args.out.resolve()
     library, logs = out / "library", out / "logs"
-    if library.exists():
-        shutil.rmtree(library)
-    library.mkdir(parents=True)
-    logs.mkdir(parents=True, exist_ok=True)
-    for old in logs.glob("*.jsonl"):
-        old.unlink()
+    fresh_folders(library, logs)
     squad_library(library)
     # automaton, member, squads, the push state, the feature that says it is over, seconds
     steps = [("SquadMain", "group", 1, "GroupMain", "FarEnough", 30.0),

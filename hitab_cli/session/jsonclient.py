@@ -8,6 +8,7 @@ they all need (state, mode, corrections, the seeds used).
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -150,3 +151,14 @@ class TrainClient:
         if self._proc.poll() is None:
             self._proc.kill()
             self._proc.wait()
+
+
+def fresh_folders(library: Path, logs: Path) -> None:
+    """Make a demonstrator's output folders anew: an empty `library` and `logs` without the
+    logs of an earlier run (other files there are kept)."""
+    if library.exists():
+        shutil.rmtree(library)
+    library.mkdir(parents=True)
+    logs.mkdir(parents=True, exist_ok=True)
+    for old in logs.glob("*.jsonl"):
+        old.unlink()
